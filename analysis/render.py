@@ -1,0 +1,77 @@
+"""Render result frames as CSV (full precision), Markdown and LaTeX booktabs (3 decimals)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import polars as pl
+
+DECIMALS = 3
+
+
+def _cell(value: object) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "" if value != value else f"{value:.{DECIMALS}f}"
+    return str(value)
+
+
+def _display_rows(frame: pl.DataFrame) -> list[list[str]]:
+    rows = []
+    for row in frame.iter_rows():
+        cells = [_cell(v) for v in row]
+        rows.append(cells)
+    return rows
+
+
+def to_markdown(frame: pl.DataFrame) -> str:
+    """A GitHub-style Markdown table; an empty train_size reads as pooled."""
+    header = "| " + " | ".join(frame.columns) + " |"
+    rule = "|" + "|".join("---" for _ in frame.columns) + "|"
+    body = ["| " + " | ".join(_pooled(frame, r)) + " |" for r in _display_rows(frame)]
+    return "\n".join([header, rule, *body]) + "\n"
+
+
+def _pooled(frame: pl.DataFrame, cells: list[str]) -> list[str]:
+    if "train_size" in frame.columns:
+        k = frame.columns.index("train_size")
+        cells = list(cells)
+        cells[k] = cells[k] or "pooled"
+    return cells
+
+
+def _latex_escape(text: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("%", r"\%"), ("&", r"\&"), ("#", r"\#")):
+        text = text.replace(a, b)
+    return text
+
+
+def to_latex(frame: pl.DataFrame, caption: str) -> str:
+    """A booktabs tabular inside a table environment."""
+    spec = "@{}" + "l" * frame.width + "@{}"
+    lines = [
+        r"\begin{table}[t]",
+        rf"\caption{{{_latex_escape(caption)}}}",
+        r"\centering",
+        r"\scriptsize",
+        rf"\begin{{tabular}}{{{spec}}}",
+        r"\toprule",
+        " & ".join(_latex_escape(c) for c in frame.columns) + r" \\",
+        r"\midrule",
+    ]
+    lines += [" & ".join(_latex_escape(c) for c in _pooled(frame, r)) + r" \\" for r in _display_rows(frame)]
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_table(frame: pl.DataFrame, out_dir: Path, name: str, caption: str) -> tuple[Path, Path, Path]:
+    """Write `<name>.csv`, `<name>.md` and `<name>.tex` under out_dir."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv, md, tex = (out_dir / f"{name}.{ext}" for ext in ("csv", "md", "tex"))
+    frame.write_csv(csv, float_precision=None)
+    md.write_text(f"**{caption}**\n\n" + to_markdown(frame), encoding="utf-8")
+    tex.write_text(to_latex(frame, caption), encoding="utf-8")
+    return csv, md, tex

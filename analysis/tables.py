@@ -1,0 +1,160 @@
+"""The paper's tables from one warehouse, as frames, files and `intervals` rows.
+
+`build_all_tables` reads the warehouse once (read-only), draws every bootstrap resample once from
+the seed, computes every estimate and interval, writes them to `intervals` (replacing rows of the
+same keys) and, given an output folder, each table as CSV, Markdown and LaTeX. The same warehouse
+and seed give identical numbers.
+
+Run as `python -m analysis.tables --db results.duckdb --out DIR [--replicates N] [--seed S]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import polars as pl
+
+from analysis.bootstrap import DEFAULT_REPLICATES, DEFAULT_SEED
+from analysis.concentration import concentration_rows, concentration_table
+from analysis.data import connect_read_only, load_concentration_cells, load_study_cells
+from analysis.effects import effect_rows
+from analysis.estimands import draw_resamples
+from analysis.funnel import funnel_table
+from analysis.matching import matching_rows, path_table, select_matching_taus, selection_table
+from analysis.qualitative import pick_decision_change, qualitative_table
+from analysis.render import write_table
+from analysis.sanity import forecast_sanity_table
+from analysis.store import write_intervals
+from analysis.sweeps import sweep_table
+
+REPORTED_SETTING_IDS = {4.0: "tau4-lam1-fp1-h6", 1.0: "tau1-lam1-fp1-h6"}
+
+CAPTIONS = {
+    "aggregate": "Results at the two reported conditioning settings: route-weighted selection change, "
+    "mean regret difference (control minus joint) with crossed, stratified and seed-t 95% intervals.",
+    "run_effects": "Run-level regret effects (control minus joint) with fixed-run scenario-bootstrap 95% intervals.",
+    "sensitivities": "Footprint, outcome-horizon and temperature sensitivities: regret difference with seed-t "
+    "and crossed 95% intervals (footprint and horizon rows at tau = 1).",
+    "lambda_tau": "Pairing-strength x temperature sweep: selection-change rate and regret difference.",
+    "matching_selection": "Per-run joint temperature matching the control's mean N_eff at tau = 1.",
+    "matching_path": "Algebraic path at tau = 1 with crossed seed/scenario 95% intervals.",
+    "forecast_sanity": "Forecast sanity check: six-seed means of scenario-averaged actor-level metrics.",
+    "funnel": "Decision funnel per setting, pooled and per training size.",
+    "concentration": "Candidate-conditioned concentration: mean N_eff, KL and TV (crossed means, run ranges).",
+    "qualitative": "Candidate costs for one decision change (rule: tau = 1, no fallback, largest regret gap).",
+}
+
+
+def aggregate_table(rows: pl.DataFrame) -> pl.DataFrame:
+    """tau in (4, 1) x training size: selection change, regret delta and its intervals."""
+    frames = []
+    for tau, setting_id in REPORTED_SETTING_IDS.items():
+        sub = rows.filter((pl.col("setting_id") == setting_id) & pl.col("run_id").is_null() & pl.col("train_size").is_not_null())
+        rate = sub.filter((pl.col("estimand") == "selection_change_rate") & (pl.col("method") == "crossed")).select(
+            "train_size", pl.col("estimate").alias("selection_change_rate")
+        )
+        regret = sub.filter(pl.col("estimand") == "regret_diff").pivot(
+            on="method", index="train_size", values=["estimate", "lo", "hi"]
+        )
+        frames.append(
+            rate.join(regret, on="train_size").select(
+                pl.lit(tau).alias("tau_m"),
+                "train_size",
+                "selection_change_rate",
+                pl.col("estimate_crossed").alias("regret_diff"),
+                pl.col("lo_crossed").alias("crossed_lo"),
+                pl.col("hi_crossed").alias("crossed_hi"),
+                pl.col("lo_stratified").alias("stratified_lo"),
+                pl.col("hi_stratified").alias("stratified_hi"),
+                pl.col("lo_seed_t").alias("seed_t_lo"),
+                pl.col("hi_seed_t").alias("seed_t_hi"),
+            )
+        )
+    return pl.concat(frames).sort("tau_m", "train_size", descending=[True, False])
+
+
+def run_effects_table(rows: pl.DataFrame, run_order: tuple[str, ...]) -> pl.DataFrame:
+    """Per run: fixed-run regret effect and interval at tau = 4 and tau = 1."""
+    out = pl.DataFrame({"run_id": list(run_order)})
+    for tau, setting_id in REPORTED_SETTING_IDS.items():
+        tag = f"tau{tau:g}"
+        sub = rows.filter(
+            (pl.col("estimand") == "regret_diff") & (pl.col("method") == "fixed_run") & (pl.col("setting_id") == setting_id)
+        ).select(
+            "run_id",
+            *([] if "train_size" in out.columns else ["train_size"]),
+            pl.col("estimate").alias(f"{tag}_regret_diff"),
+            pl.col("lo").alias(f"{tag}_lo"),
+            pl.col("hi").alias(f"{tag}_hi"),
+        )
+        out = out.join(sub, on="run_id", how="left")
+    return out
+
+
+def sensitivities_table(settings: pl.DataFrame, rows: pl.DataFrame) -> pl.DataFrame:
+    """Footprint, horizon and tau sweeps stacked with a `sweep` label."""
+    return pl.concat(
+        [sweep_table(settings, rows, s).with_columns(pl.lit(s).alias("sweep")) for s in ("footprint", "horizon", "tau")],
+        how="diagonal",
+    ).select("sweep", pl.exclude("sweep"))
+
+
+def build_all_tables(
+    db_path: str | Path,
+    out_dir: str | Path | None = None,
+    replicates: int = DEFAULT_REPLICATES,
+    seed: int = DEFAULT_SEED,
+    *,
+    store: bool = True,
+) -> dict[str, pl.DataFrame]:
+    """Every table of the paper (and 'intervals', all rows); written to out_dir and the warehouse."""
+    con = connect_read_only(db_path)
+    try:
+        cells = load_study_cells(con)
+        concentration = load_concentration_cells(con, cells.axes)
+        sanity = forecast_sanity_table(con)
+        qualitative = qualitative_table(pick_decision_change(con))
+    finally:
+        con.close()
+    resamples = draw_resamples(cells.axes, replicates, seed)
+    effects = effect_rows(cells, resamples)
+    conc_rows = concentration_rows(concentration, resamples)
+    selection = select_matching_taus(concentration)
+    match_rows = matching_rows(cells, selection, resamples)
+    intervals = pl.concat([effects, conc_rows, match_rows])
+    settings = cells.axes.settings
+    tables = {
+        "aggregate": aggregate_table(effects),
+        "run_effects": run_effects_table(effects, cells.axes.run_ids),
+        "sensitivities": sensitivities_table(settings, effects),
+        "lambda_tau": sweep_table(settings, effects, "lambda_tau"),
+        "matching_selection": selection_table(cells.axes, selection),
+        "matching_path": path_table(match_rows),
+        "forecast_sanity": sanity,
+        "funnel": funnel_table(cells, effects),
+        "concentration": concentration_table(concentration, conc_rows),
+        "qualitative": qualitative,
+    }
+    if out_dir is not None:
+        for name, frame in tables.items():
+            write_table(frame, Path(out_dir), name, CAPTIONS[name])
+    if store:
+        write_intervals(db_path, intervals)
+    return {**tables, "intervals": intervals}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI: build every table."""
+    p = argparse.ArgumentParser(description="Build the paper's tables from a warehouse.")
+    p.add_argument("--db", required=True)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--replicates", type=int, default=DEFAULT_REPLICATES)
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    args = p.parse_args(argv)
+    tables = build_all_tables(args.db, args.out, args.replicates, args.seed)
+    print(f"wrote {len(tables) - 1} tables to {args.out} and {tables['intervals'].height} interval rows")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""Run one `sql/queries/figure_*.sql` file against the warehouse and hand back a Polars frame.
+
+Figures read the warehouse only through these files (bind parameters, no SQL pasting), so what a
+chart shows is what the warehouse says, not a recomputation in Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import duckdb
+import polars as pl
+
+from sql import load_sql
+
+# The reported comparison: product control (lambda = 1) at unit footprint and the full 6 s outcome
+# horizon. Kept here because figures may not import `planner` (the wall between stages).
+REPORTED_TAUS_M = (1.0, 4.0)
+CONTROL_LAMBDA = 1.0
+BASE_FOOTPRINT_SCALE = 1.0
+BASE_HORIZON_S = 6.0
+
+
+class MissingWarehouseError(RuntimeError):
+    """The warehouse lacks a table or view a figure needs."""
+
+
+@contextmanager
+def open_warehouse(db_path: str | Path) -> Iterator[duckdb.DuckDBPyConnection]:
+    """Read-only connection to `results.duckdb`; raises FileNotFoundError naming the path."""
+    path = Path(db_path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no warehouse at {path}")
+    con = duckdb.connect(str(path), read_only=True)
+    try:
+        yield con
+    finally:
+        con.close()
+
+
+def has_relation(con: duckdb.DuckDBPyConnection, name: str) -> bool:
+    """Whether a table or view called `name` exists (the `intervals` table may not yet)."""
+    rows = con.sql(
+        "select count(*) from information_schema.tables where table_name = $name", params={"name": name}
+    ).fetchall()
+    return bool(rows[0][0])
+
+
+def run_figure_query(
+    con: duckdb.DuckDBPyConnection, name: str, params: Mapping[str, Any] | None = None
+) -> pl.DataFrame:
+    """Rows of `sql/queries/<name>.sql` with named bind parameters (`$tau_m` ...)."""
+    sql = load_sql(f"queries/{name}.sql")
+    try:
+        return con.sql(sql, params=dict(params or {})).pl()
+    except duckdb.CatalogException as exc:
+        raise MissingWarehouseError(f"query {name}: the warehouse lacks a relation it reads ({exc})") from exc
+
+
+def require_columns(frame: pl.DataFrame, columns: tuple[str, ...], chart: str) -> None:
+    """Raise ValueError naming the chart and the columns a frame is missing."""
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{chart}: frame lacks columns {missing}; has {frame.columns}")
+
+
+# Estimand names in the `intervals` table written by `analysis`.
+REGRET_ESTIMAND = "regret_diff"
+
+
+def query_intervals(
+    con: duckdb.DuckDBPyConnection, name: str, params: Mapping[str, Any] | None = None
+) -> pl.DataFrame | None:
+    """Rows of an interval query, or None when the warehouse has no `intervals` table yet."""
+    if not has_relation(con, "intervals"):
+        return None
+    return run_figure_query(con, name, params)

@@ -1,0 +1,131 @@
+"""The evaluation driver's per-scenario work: planner records for one scenario, as Arrow tables.
+
+Runs in worker processes, so it takes and returns plain data: scenarios and forecasts in, dicts of
+`pyarrow.Table` out. The driver (`ingest.pipeline`) owns the warehouse connection and writes them.
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import pyarrow as pa
+
+from ingest import arrow_records
+from ingest.scenario import Scenario
+from models.forecast import JointForecast, MarginalForecast
+from models.metrics import joint_forecast_metrics, marginal_forecast_metrics
+from planner.candidates import generate_candidates
+from planner.config import PlannerConfig
+from planner.outcomes import score_recorded_outcomes
+from planner.scoring import score_run
+from planner.selection import decide
+from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting
+from planner.support import candidate_min_distance_m
+
+
+@dataclass(frozen=True)
+class ScenarioTask:
+    """One scenario's inputs for one run (forecasts absent for dimension-only work)."""
+
+    scenario: Scenario
+    split_role: str
+    stratum: str
+    source_path: str
+    joint: JointForecast | None = None
+    marginal: MarginalForecast | None = None
+
+
+@dataclass(frozen=True)
+class ShardResult:
+    """Arrow tables of the scenarios that worked and (scenario_id, stage, reason) of those that did not."""
+
+    tables: dict[str, pa.Table]
+    failures: tuple[tuple[str, str, str], ...]
+
+
+def _concat(parts: dict[str, list[pa.Table]]) -> dict[str, pa.Table]:
+    return {name: pa.concat_tables(tables) for name, tables in parts.items() if tables}
+
+
+def scenario_dimension_shard(tasks: Sequence[ScenarioTask], config: PlannerConfig) -> ShardResult:
+    """Run-independent records: scenarios, routes, candidates, recorded outcomes and geometry."""
+    parts: dict[str, list[pa.Table]] = defaultdict(list)
+    failures = []
+    for task in tasks:
+        sc = task.scenario
+        try:
+            candidates = generate_candidates(sc, config)
+            outcomes = score_recorded_outcomes(
+                sc, candidates, config, footprint_scales=FOOTPRINT_SCALES, horizons_s=OUTCOME_HORIZONS_S
+            )
+            parts["scenarios"].append(
+                arrow_records.scenario_rows(sc, task.split_role, task.stratum, task.source_path)
+            )
+            parts["routes"].append(arrow_records.route_rows(sc, candidates))
+            parts["candidates"].append(arrow_records.candidate_rows(sc, candidates))
+            parts["recorded_outcomes"].append(arrow_records.recorded_outcome_rows(sc, candidates, outcomes))
+            parts["map_geometry"].append(arrow_records.map_geometry_rows(sc))
+            parts["candidate_paths"].append(arrow_records.candidate_path_rows(sc, candidates))
+        except Exception as exc:  # recorded in `failures`, the run goes on
+            failures.append((sc.scenario_id, "scenario", _reason(exc)))
+    return ShardResult(_concat(parts), tuple(failures))
+
+
+def support_statistics(tasks: Sequence[ScenarioTask], config: PlannerConfig) -> list[float]:
+    """Per development scenario: the largest over candidates of the distance to the nearest AV mode."""
+    out = []
+    for task in tasks:
+        assert task.joint is not None
+        candidates = generate_candidates(task.scenario, config)
+        if len(candidates.candidate_ids) == 0:
+            continue
+        out.append(float(candidate_min_distance_m(candidates, task.joint).max()))
+    return out
+
+
+def run_fact_shard(
+    run_id: str,
+    tasks: Sequence[ScenarioTask],
+    support_threshold_m: float,
+    settings: Sequence[Setting],
+    config: PlannerConfig,
+) -> ShardResult:
+    """Forecast-dependent records of one run for a shard of evaluation scenarios."""
+    parts: dict[str, list[pa.Table]] = defaultdict(list)
+    failures = []
+    for task in tasks:
+        sc = task.scenario
+        assert task.joint is not None and task.marginal is not None
+        try:
+            candidates = generate_candidates(sc, config)
+            scores = score_run(
+                sc, candidates, task.joint, task.marginal, support_threshold_m, config,
+                footprint_scales=FOOTPRINT_SCALES,
+            )
+            decisions = decide(candidates, len(sc.routes), scores, task.joint.probs, settings, config)
+            for name, table in arrow_records.run_fact_tables(
+                run_id, sc, candidates, task.joint, scores, decisions
+            ).items():
+                parts[name].append(table)
+            parts["forecast_metrics"].append(
+                arrow_records.forecast_metric_rows(
+                    run_id, sc.scenario_id, "joint", joint_forecast_metrics(sc, task.joint)
+                )
+            )
+            parts["forecast_metrics"].append(
+                arrow_records.forecast_metric_rows(
+                    run_id, sc.scenario_id, "marginal", marginal_forecast_metrics(sc, task.marginal)
+                )
+            )
+        except Exception as exc:  # recorded in `failures`, the run goes on
+            failures.append((sc.scenario_id, "planner", _reason(exc)))
+    return ShardResult(_concat(parts), tuple(failures))
+
+
+def _reason(exc: Exception) -> str:
+    frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    where = f" ({frame.filename.rsplit('/', 1)[-1]}:{frame.lineno})" if frame else ""
+    return f"{type(exc).__name__}: {exc}{where}"

@@ -1,0 +1,87 @@
+"""Write a simulated scene as an AV2 scenario parquet with av2's own serializer.
+
+States are converted from the local frame to the synthetic city frame here, so maps and tracks
+share one frame, as in AV2.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from av2.datasets.motion_forecasting.data_schema import (
+    ArgoverseScenario,
+    ObjectState,
+    ObjectType,
+    Track,
+    TrackCategory,
+)
+from av2.datasets.motion_forecasting.scenario_serialization import serialize_argoverse_scenario_parquet
+
+from ingest.synth.observation import RecordedTrack
+from ingest.synth.scene import Scene
+from ingest.synth.traffic import N_STEPS, SimResult
+
+STEP_NS = 100_000_000
+N_OBSERVED = 50
+
+
+def to_city_frame(scene: Scene, sim: SimResult) -> SimResult:
+    """The simulation's states rotated and translated into the city frame."""
+    c, s = np.cos(scene.rotation_rad), np.sin(scene.rotation_rad)
+    rot = np.array([[c, -s], [s, c]])
+    return SimResult(
+        xy_m=sim.xy_m @ rot.T + scene.translation_m,
+        heading_rad=np.mod(sim.heading_rad + scene.rotation_rad + np.pi, 2 * np.pi) - np.pi,
+        velocity_mps=sim.velocity_mps @ rot.T,
+        on_map=sim.on_map,
+        av_conflict=sim.av_conflict,
+        av_goes=sim.av_goes,
+        yields_to_av=sim.yields_to_av,
+    )
+
+
+def build_scenario(
+    scene: Scene, sim_city: SimResult, tracks: list[RecordedTrack], focal_id: str, scenario_id: str,
+    rng: np.random.Generator,
+) -> ArgoverseScenario:
+    """The av2 record: one `Track` per recorded track plus the static objects."""
+    kinds = [p.kind for p in scene.plans]
+    xy = np.round(sim_city.xy_m, 4)
+    heading = np.round(sim_city.heading_rad, 5)
+    vel = np.round(sim_city.velocity_mps, 4)
+    av2_tracks = []
+    for track in tracks:
+        a = track.agent
+        states = [
+            ObjectState(bool(t < N_OBSERVED), int(t), (float(xy[a, t, 0]), float(xy[a, t, 1])), float(heading[a, t]),
+                        (float(vel[a, t, 0]), float(vel[a, t, 1])))
+            for t in track.steps.tolist()
+        ]
+        av2_tracks.append(Track(track.track_id, states, ObjectType(kinds[a]), TrackCategory(track.category)))
+    c, s = np.cos(scene.rotation_rad), np.sin(scene.rotation_rad)
+    for k, obj in enumerate(scene.static_objects):
+        x, y = np.round(np.array([[c, -s], [s, c]]) @ obj.xy_m + scene.translation_m, 4)
+        start = int(rng.integers(0, 90))
+        steps = range(start, int(rng.integers(start + 5, N_STEPS + 1)))
+        states = [ObjectState(t < N_OBSERVED, t, (float(x), float(y)), round(obj.heading_rad + scene.rotation_rad, 5),
+                              (0.0, 0.0)) for t in steps]
+        av2_tracks.append(Track(f"static-{k}", states, ObjectType(obj.object_type), TrackCategory.TRACK_FRAGMENT))
+    start_ns = int(rng.integers(315_900_000, 316_500_000)) * 1_000_000_000
+    slice_id = "-".join(f"{int(v):x}" for v in rng.integers(0, 2**31, 2))
+    return ArgoverseScenario(
+        scenario_id=scenario_id,
+        timestamps_ns=start_ns + STEP_NS * np.arange(N_STEPS, dtype=np.int64),
+        tracks=av2_tracks,
+        focal_track_id=focal_id,
+        city_name=scene.city,
+        map_id=int(rng.integers(10_000, 99_999)),
+        slice_id=slice_id,
+    )
+
+
+def write_scenario(path: Path, scenario: ArgoverseScenario) -> None:
+    """Serialize with av2; the file must be named scenario_<id>.parquet."""
+    if path.name != f"scenario_{scenario.scenario_id}.parquet":
+        raise ValueError(f"AV2 scenario files are named scenario_<id>.parquet, got {path.name}")
+    serialize_argoverse_scenario_parquet(path, scenario)

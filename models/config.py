@@ -1,0 +1,103 @@
+"""Training and architecture settings of both forecasters, read from the `[train]` table of a TOML config.
+
+One frozen record is passed down to the networks and the trainer; nothing is global. Unknown keys
+are refused so that a misspelt option never silently falls back to its default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+MODEL_KINDS = ("joint", "marginal")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """AdamW protocol of the paper plus the architecture sizes that give its parameter counts.
+
+    `train_sizes`, `seeds` and `validation_size` describe which runs a config asks for (the paper:
+    nested 1,000 / 5,000 training scenes, six seeds, a fixed 200-scene validation set).
+    """
+
+    learning_rate: float = 3e-4
+    batch_size: int = 8
+    max_epochs: int = 50
+    early_stopping_patience: int = 5
+    weight_decay: float = 1e-2
+    grad_clip_norm: float = 1.0  # 0 disables clipping
+    d_model: int = 64
+    n_heads: int = 4
+    n_layers: int = 2
+    ff_dim: int = 128
+    gru_hidden: int = 64
+    map_points_per_polyline: int = 10
+    max_polylines: int = 64
+    joint_decoder_hidden: int = 128
+    marginal_decoder_hidden: int = 84
+    residual_scale_m: float = 5.0  # learned modes are constant velocity plus this scale times the head
+    soft_target_temperature_m: float = 1.0
+    num_threads: int = 1
+    train_sizes: tuple[int, ...] = (1000, 5000)
+    seeds: tuple[int, ...] = (17, 29, 43, 47, 53, 59)
+    validation_size: int = 200
+
+    def __post_init__(self) -> None:
+        positive = (
+            "learning_rate",
+            "batch_size",
+            "max_epochs",
+            "early_stopping_patience",
+            "d_model",
+            "n_heads",
+            "n_layers",
+            "ff_dim",
+            "gru_hidden",
+            "map_points_per_polyline",
+            "max_polylines",
+            "joint_decoder_hidden",
+            "marginal_decoder_hidden",
+            "residual_scale_m",
+            "soft_target_temperature_m",
+            "num_threads",
+            "validation_size",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"train config: {name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("weight_decay", "grad_clip_norm"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"train config: {name} must be >= 0, got {getattr(self, name)!r}")
+        if self.d_model % self.n_heads != 0:
+            raise ValueError(
+                f"train config: d_model ({self.d_model}) must be divisible by n_heads ({self.n_heads})"
+            )
+        if self.map_points_per_polyline < 2:
+            raise ValueError("train config: map_points_per_polyline must be >= 2")
+        for name in ("train_sizes", "seeds"):
+            values = getattr(self, name)
+            if not isinstance(values, tuple) or not values:
+                raise ValueError(f"train config: {name} must be a non-empty tuple, got {values!r}")
+        if any(size <= 0 for size in self.train_sizes):
+            raise ValueError(f"train config: train_sizes must be > 0, got {self.train_sizes}")
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> TrainConfig:
+        """Build from a parsed `[train]` table; lists become tuples, unknown keys raise ValueError."""
+        known = {f.name for f in fields(cls)}
+        for key in values:
+            if key not in known:
+                raise ValueError(f"unknown [train] key {key!r}; known keys: {sorted(known)}")
+        cleaned = {key: tuple(v) if isinstance(v, list) else v for key, v in values.items()}
+        return cls(**cleaned)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python form (tuples as lists) for checkpoints and `config_json`."""
+        return {key: list(v) if isinstance(v, tuple) else v for key, v in asdict(self).items()}
+
+
+def check_model_kind(model_kind: str) -> str:
+    """Return `model_kind` if it names one of the two forecasters, else raise ValueError."""
+    if model_kind not in MODEL_KINDS:
+        raise ValueError(f"model_kind must be one of {MODEL_KINDS}, got {model_kind!r}")
+    return model_kind

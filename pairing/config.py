@@ -1,0 +1,162 @@
+"""The study's one root config, read from TOML into frozen dataclasses and passed down, never global.
+
+Each stage owns its own section type (`models.config.TrainConfig`, `planner.config.PlannerConfig`);
+this module only gathers them with the data, split, run and evaluation settings of one study.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from models.config import TrainConfig
+from planner.config import PlannerConfig
+
+
+class ConfigError(ValueError):
+    """A config file that cannot describe a study; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Where scenarios come from: an AV2 root, or the synthetic world written under the work dir."""
+
+    av2_root: str = ""
+    synth_train: int = 400
+    synth_val: int = 200
+    synth_seed: int = 7
+    synth_coupling: float = 1.0
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """Split sizes by role; training sets are nested (smaller ones are prefixes of larger ones)."""
+
+    train_sizes: tuple[int, ...] = (1000, 5000)
+    n_checkpoint_val: int = 200
+    n_support_dev: int = 300
+    n_evaluation: int = 1400
+    split_seed: int = 0
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """How evaluation runs: process-pool width and shard size (a shard is written whole or not at all)."""
+
+    workers: int = 2
+    shard_size: int = 32
+    inference_batch_size: int = 64
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """Bootstrap size and seed of the reported tables."""
+
+    replicates: int = 10_000
+    bootstrap_seed: int = 20290728
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything one study needs; `work_dir` holds data, checkpoints, warehouse, tables and figures."""
+
+    name: str
+    work_dir: Path
+    seeds: tuple[int, ...]
+    data: DataConfig = field(default_factory=DataConfig)
+    splits: SplitConfig = field(default_factory=SplitConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    source_path: Path | None = None
+
+    @property
+    def run_ids(self) -> tuple[str, ...]:
+        """Every trained run of the study: one per (training size, seed)."""
+        return tuple(run_id(n, s) for n in self.splits.train_sizes for s in self.seeds)
+
+    @property
+    def data_root(self) -> Path:
+        """The AV2 root to read: the configured one, else the synthetic world in the work dir."""
+        return Path(self.data.av2_root).expanduser() if self.data.av2_root else self.work_dir / "data"
+
+    @property
+    def db_path(self) -> Path:
+        """The results warehouse."""
+        return self.work_dir / "results.duckdb"
+
+    def checkpoint_path(self, run: str, model_kind: str) -> Path:
+        """Where a run's joint or marginal checkpoint lives."""
+        return self.work_dir / "checkpoints" / run / f"{model_kind}.pt"
+
+
+def run_id(train_size: int, seed: int) -> str:
+    """Readable run identifier, e.g. 'n1000-s17'."""
+    return f"n{train_size}-s{seed}"
+
+
+def parse_run_id(value: str) -> tuple[int, int]:
+    """Inverse of `run_id`; raises ConfigError for anything else."""
+    try:
+        size, seed = value.split("-")
+        if not (size.startswith("n") and seed.startswith("s")):
+            raise ValueError
+        return int(size[1:]), int(seed[1:])
+    except ValueError:
+        raise ConfigError(f"run id {value!r} is not of the form n<train_size>-s<seed>") from None
+
+
+def _section(cls: type, values: dict[str, Any], where: str) -> Any:
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+    converted = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return cls(**converted)
+
+
+def load_config(path: Path | str, work_dir: Path | str | None = None) -> StudyConfig:
+    """Read a study TOML file; `work_dir` overrides the file's (relative paths resolve from the cwd)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    study = dict(raw.pop("study", {}))
+    allowed = {"study", "data", "splits", "runs", "train", "planner", "evaluate", "analysis"}
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise ConfigError(f"{path}: unknown table(s) {', '.join(unknown)}")
+    try:
+        train = TrainConfig.from_dict(raw.get("train", {}))
+        planner = PlannerConfig.from_dict(raw.get("planner", {}))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    seeds = tuple(int(s) for s in raw.get("runs", {}).get("seeds", (17, 29, 43, 47, 53, 59)))
+    config = StudyConfig(
+        name=str(study.get("name", path.stem)),
+        work_dir=Path(work_dir if work_dir is not None else study.get("work_dir", path.stem)),
+        seeds=seeds,
+        data=_section(DataConfig, raw.get("data", {}), f"{path} [data]"),
+        splits=_section(SplitConfig, raw.get("splits", {}), f"{path} [splits]"),
+        train=train,
+        planner=planner,
+        evaluate=_section(EvaluateConfig, raw.get("evaluate", {}), f"{path} [evaluate]"),
+        analysis=_section(AnalysisConfig, raw.get("analysis", {}), f"{path} [analysis]"),
+        source_path=path,
+    )
+    if not config.seeds:
+        raise ConfigError(f"{path} [runs]: seeds must not be empty")
+    if sorted(config.splits.train_sizes) != list(config.splits.train_sizes):
+        raise ConfigError(f"{path} [splits]: train_sizes must be increasing (they are nested)")
+    return config
+
+
+def packaged_config(name: str) -> Path:
+    """Path of a config shipped in `configs/` (e.g. 'demo')."""
+    return Path(__file__).resolve().parent.parent / "configs" / f"{name}.toml"

@@ -1,0 +1,54 @@
+"""Everything the planner computes for one scenario-run, in the order the study needs it.
+
+Candidates and recorded outcomes depend on the scenario alone (pass them in to reuse them across
+runs); scores and decisions depend on the run's forecasts and support threshold too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ingest.scenario import Scenario
+from models.forecast import JointForecast, MarginalForecast
+from planner.candidates import generate_candidates
+from planner.config import PlannerConfig
+from planner.outcomes import score_recorded_outcomes
+from planner.records import CandidateSet, RecordedOutcomes, RunScores, SettingDecisions
+from planner.scoring import score_run
+from planner.selection import decide
+from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting
+
+
+@dataclass(frozen=True)
+class ScenarioEvaluation:
+    """The planner's records for one scenario-run."""
+
+    candidates: CandidateSet
+    outcomes: RecordedOutcomes
+    scores: RunScores
+    decisions: SettingDecisions
+
+
+def evaluate_scenario(
+    scenario: Scenario,
+    joint: JointForecast,
+    marginal: MarginalForecast,
+    support_threshold_m: float,
+    settings: Sequence[Setting],
+    config: PlannerConfig,
+    candidates: CandidateSet | None = None,
+    outcomes: RecordedOutcomes | None = None,
+) -> ScenarioEvaluation:
+    """Candidates, recorded outcomes, run scores and per-setting decisions of one scenario-run.
+
+    The recorded futures enter only `score_recorded_outcomes`, which runs after (and independently
+    of) every selection.
+    """
+    if candidates is None:
+        candidates = generate_candidates(scenario, config)
+    scores = score_run(scenario, candidates, joint, marginal, support_threshold_m, config, FOOTPRINT_SCALES)
+    decisions = decide(candidates, len(scenario.routes), scores, joint.probs, settings, config)
+    if outcomes is None:
+        outcomes = score_recorded_outcomes(scenario, candidates, config, FOOTPRINT_SCALES, OUTCOME_HORIZONS_S)
+    return ScenarioEvaluation(candidates, outcomes, scores, decisions)

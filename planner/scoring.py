@@ -1,0 +1,78 @@
+"""Forecast-dependent, setting-independent scores of one scenario-run (a `RunScores`).
+
+Every candidate is scored against each of the six joint traffic scenes (collision and clearance per
+scene, at every footprint scale) and against the marginal forecast's fallback expectation. Support
+comes from the joint AV modes, which the control shares, so support and fallback are per run only.
+One separating-axis pass covers the joint scenes and the marginal modes at all scales.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ingest.scenario import Scenario
+from models.forecast import N_MODES, JointForecast, MarginalForecast
+from planner.conditioning import mean_distance_m
+from planner.config import PlannerConfig
+from planner.costs import clearance_term, collision_term
+from planner.fallback import expected_clearance_term, expected_collision
+from planner.footprints import candidate_tracks, predicted_traffic_tracks
+from planner.geometry import concat_tracks, sat_separation_m
+from planner.records import CandidateSet, RunScores
+
+
+def route_fallback(route_index: np.ndarray, supported: np.ndarray, n_routes: int) -> np.ndarray:
+    """(R,) True where some candidate of the route is unsupported (routes without candidates: False)."""
+    unsupported = np.zeros(n_routes, dtype=bool)
+    np.logical_or.at(unsupported, route_index[~supported], True)
+    return unsupported
+
+
+def score_run(
+    scenario: Scenario,
+    candidates: CandidateSet,
+    joint: JointForecast,
+    marginal: MarginalForecast,
+    support_threshold_m: float,
+    config: PlannerConfig,
+    footprint_scales: Sequence[float] = (0.8, 1.0, 1.2),
+) -> RunScores:
+    """Score every candidate against both forecasts at every footprint scale."""
+    scales = np.asarray(footprint_scales, dtype=np.float64)
+    n_cand, n_actors, n_steps = len(candidates.candidate_ids), scenario.n_traffic, config.n_steps
+    if joint.traffic_xy_m.shape[:2] != (N_MODES, n_actors) or marginal.traffic_xy_m.shape[:2] != (n_actors, N_MODES):
+        raise ValueError(
+            f"scenario {scenario.scenario_id}: forecasts do not match {n_actors} traffic actors "
+            f"(joint {joint.traffic_xy_m.shape}, marginal {marginal.traffic_xy_m.shape})"
+        )
+    distance = mean_distance_m(candidates.xy_m, joint.av_xy_m) if n_cand else np.zeros((0, N_MODES))
+    supported = distance.min(axis=1, initial=np.inf) <= support_threshold_m
+    fallback = route_fallback(candidates.route_index, supported, len(scenario.routes))
+    shape_scm = (len(scales), n_cand, N_MODES)
+    if n_actors == 0 or n_cand == 0:
+        zeros = np.zeros(shape_scm)
+        return RunScores(scales, distance, supported, fallback, zeros, zeros.copy(),
+                         np.zeros(shape_scm[:2]), np.zeros(shape_scm[:2]))
+    tracks = concat_tracks(
+        [
+            predicted_traffic_tracks(scenario, joint.traffic_xy_m, actor_axis=1, config=config),
+            predicted_traffic_tracks(scenario, marginal.traffic_xy_m, actor_axis=0, config=config),
+        ]
+    )
+    sep = sat_separation_m(candidate_tracks(candidates, config), tracks, scales, config.sat_chunk_rows)
+    n_joint = N_MODES * n_actors
+    closest = sep[:, :, :n_joint].reshape(len(scales), n_cand, N_MODES, n_actors, n_steps).min(axis=3)
+    per_mode = sep[:, :, n_joint:].reshape(len(scales), n_cand, n_actors, N_MODES, n_steps)
+    probs = np.asarray(marginal.traffic_probs, dtype=np.float64)
+    return RunScores(
+        footprint_scales=scales,
+        av_mode_distance_m=distance,
+        supported=supported,
+        route_fallback=fallback,
+        traffic_collision=collision_term(closest),
+        traffic_clearance_cost=clearance_term(closest, config.clearance_margin_m),
+        fallback_collision=expected_collision(per_mode.min(axis=-1) <= 0, probs),
+        fallback_clearance_cost=expected_clearance_term(np.maximum(per_mode, 0), probs, config.clearance_margin_m),
+    )

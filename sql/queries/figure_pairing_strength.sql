@@ -1,0 +1,23 @@
+-- Offline selection-change rate along the pairing-strength sweep (Eq. 6): route-weighted over all
+-- scenarios and runs of a training size, per coupling lambda and tau of $taus_m. The comparator is the
+-- joint arm (lambda = 0) at the same tau, so lambda = 0 itself gives no change.
+with sweep as (
+    select c.*
+    from route_contrasts c
+    join settings s using (setting_id)
+    where s.kind = 'grid' and list_contains($taus_m::DOUBLE[], c.tau_m)
+      and c.footprint_scale = 1.0 and c.horizon_s = 6.0
+),
+final as (
+    select
+        train_size,
+        tau_m,
+        coupling_lambda,
+        count(*) as n_routes,
+        count(*) filter (where selection_changed) as n_selection_changed,
+        (count(*) filter (where selection_changed))::DOUBLE / count(*) as selection_change_rate,
+        count(distinct run_id) as n_runs
+    from sweep
+    group by train_size, tau_m, coupling_lambda
+)
+select * from final order by tau_m, train_size, coupling_lambda

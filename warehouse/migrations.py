@@ -1,0 +1,122 @@
+"""Ordered schema migrations (`sql/schema/NNN_name.sql`) plus the derived views (`sql/views/*.sql`).
+
+Each migration runs once, inside one transaction with its `schema_version` row, so a crash leaves
+the schema at a whole version. Views hold no data, so they are re-created on every writable
+migration: a changed view file takes effect without a new schema version.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import duckdb
+
+from sql import SQL_ROOT, load_sql
+from warehouse.errors import WarehouseError
+
+_MIGRATION_NAME = re.compile(r"^(\d{3})_([a-z0-9_]+)\.sql$")
+
+# Dependency order: a view appears after every view it reads.
+VIEW_ORDER = (
+    "candidate_weight_pairs",
+    "candidate_weights",
+    "candidate_concentration",
+    "scenario_concentration",
+    "run_concentration",
+    "candidate_costs",
+    "route_contrasts",
+    "scenario_effects",
+    "run_effects",
+    "forecast_sanity",
+)
+
+_SCHEMA_VERSION_DDL = """
+create table if not exists schema_version (
+    version integer primary key,
+    name varchar not null,
+    applied_at timestamp not null default current_timestamp
+);
+comment on table schema_version is 'Applied schema migrations, one row per sql/schema/NNN_name.sql file.';
+comment on column schema_version.version is 'Migration number NNN.';
+comment on column schema_version.name is 'Migration name (the file name without number and extension).';
+comment on column schema_version.applied_at is 'When the migration was applied.';
+"""
+
+
+def migration_files() -> tuple[tuple[int, str, Path], ...]:
+    """(version, name, path) of every migration file, ordered; raises on a gap or a duplicate number."""
+    found: list[tuple[int, str, Path]] = []
+    for path in sorted((SQL_ROOT / "schema").glob("*.sql")):
+        match = _MIGRATION_NAME.match(path.name)
+        if match is None:
+            raise WarehouseError(f"migration file {path.name} is not named NNN_name.sql")
+        found.append((int(match.group(1)), match.group(2), path))
+    versions = [v for v, _, _ in found]
+    if versions != list(range(1, len(found) + 1)):
+        raise WarehouseError(f"migration numbers must run 1..N without gaps, found {versions}")
+    return tuple(found)
+
+
+SCHEMA_VERSION = len(migration_files())
+
+
+def current_version(con: duckdb.DuckDBPyConnection) -> int:
+    """Highest applied migration (0 for an empty database)."""
+    exists = con.execute(
+        "select count(*) from duckdb_tables() where table_name = 'schema_version' and schema_name = 'main'"
+    ).fetchall()[0][0]
+    if not exists:
+        return 0
+    return int(con.execute("select coalesce(max(version), 0) from schema_version").fetchall()[0][0])
+
+
+def _view_comment(sql_text: str) -> str:
+    """The view file's leading '--' comment block, joined into one sentence for COMMENT ON VIEW."""
+    lines = []
+    for line in sql_text.splitlines():
+        if not line.startswith("--"):
+            break
+        lines.append(line.removeprefix("--").strip())
+    return " ".join(lines)
+
+
+def create_views(con: duckdb.DuckDBPyConnection) -> None:
+    """(Re-)create every view of `VIEW_ORDER` from its file, with its header comment as COMMENT ON VIEW."""
+    for name in VIEW_ORDER:
+        text = load_sql(f"views/{name}.sql")
+        con.execute(f"create or replace view {name} as\n{text}")
+        con.execute(f"comment on view {name} is $${_view_comment(text)}$$")
+
+
+def migrate(con: duckdb.DuckDBPyConnection) -> int:
+    """Apply the pending migrations in order, each in its own transaction, then re-create the views.
+
+    Returns the schema version afterwards (`SCHEMA_VERSION`); raises `WarehouseError` when the
+    database is newer than this code or a migration fails (that migration is rolled back whole).
+    """
+    con.execute(_SCHEMA_VERSION_DDL)
+    version = current_version(con)
+    if version > SCHEMA_VERSION:
+        raise WarehouseError(
+            f"warehouse is at schema version {version} but this code knows only {SCHEMA_VERSION}"
+        )
+    for number, name, path in migration_files():
+        if number <= version:
+            continue
+        con.execute("begin transaction")
+        try:
+            con.execute(path.read_text(encoding="utf-8"))
+            con.execute("insert into schema_version (version, name) values (?, ?)", [number, name])
+            con.execute("commit")
+        except duckdb.Error as error:
+            con.execute("rollback")
+            raise WarehouseError(f"migration {path.name} failed: {error}") from error
+    con.execute("begin transaction")
+    try:
+        create_views(con)
+        con.execute("commit")
+    except duckdb.Error as error:
+        con.execute("rollback")
+        raise WarehouseError(f"creating the views failed: {error}") from error
+    return SCHEMA_VERSION

@@ -1,0 +1,193 @@
+"""Writing Arrow tables into the warehouse: atomic, idempotent shards and insert-if-new dimensions.
+
+A shard (one run's rows for a batch of scenarios) is inserted in one transaction together with its
+`ingest_shards` row, so a killed process leaves either the whole shard or nothing, and re-running a
+recorded shard is a no-op. Scenario-level rows shared by every run (scenarios, routes, candidates,
+recorded outcomes, viewer geometry) and failures are inserted only where their key is new.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import duckdb
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from warehouse.errors import WarehouseError
+
+PROBABILITY_SUM_TOLERANCE = 1e-6
+
+# Tables that keep the first row per key: shared by runs (or, for failures, stable across re-runs).
+SHARED_TABLES = (
+    "runs",
+    "settings",
+    "scenarios",
+    "routes",
+    "candidates",
+    "recorded_outcomes",
+    "map_geometry",
+    "candidate_paths",
+)
+# Run-level facts: a duplicate key is an error, never silently dropped.
+FACT_TABLES = (
+    "mode_probs",
+    "av_mode_distances",
+    "candidate_support",
+    "route_support",
+    "traffic_costs",
+    "fallback_costs",
+    "route_decisions",
+    "route_comparisons",
+    "forecast_metrics",
+    "forecast_paths",
+)
+# Foreign-key order: referenced tables first.
+SHARD_TABLE_ORDER = SHARED_TABLES + FACT_TABLES + ("failures",)
+_INPUT_VIEW = "_warehouse_input"
+
+
+def _table_columns(con: duckdb.DuckDBPyConnection, table: str) -> tuple[str, ...]:
+    rows = con.execute(
+        "select column_name from duckdb_columns() where schema_name = 'main' and table_name = ? "
+        "order by column_index",
+        [table],
+    ).fetchall()
+    return tuple(r[0] for r in rows)
+
+
+def _check_columns(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> None:
+    """Reject unknown tables and extra or missing columns before any row is written."""
+    expected = _table_columns(con, table)
+    if not expected:
+        raise WarehouseError(f"unknown warehouse table {table!r}")
+    extra = sorted(set(data.column_names) - set(expected))
+    missing = sorted(set(expected) - set(data.column_names) - {"recorded_at", "completed_at"})
+    if extra or missing:
+        raise WarehouseError(f"table {table}: extra columns {extra}, missing columns {missing}")
+
+
+def check_probability_sums(mode_probs: pa.Table) -> None:
+    """Raise unless p sums to 1 (within 1e-6) per (run_id, scenario_id): a CHECK cannot span rows."""
+    if mode_probs.num_rows == 0:
+        return
+    sums = mode_probs.group_by(["run_id", "scenario_id"]).aggregate([("p", "sum")])
+    error = np.abs(sums.column("p_sum").to_numpy() - 1.0)
+    bad = np.flatnonzero(~(error <= PROBABILITY_SUM_TOLERANCE))
+    if bad.size:
+        first = int(bad[0])
+        raise WarehouseError(
+            f"table mode_probs: probabilities of run {sums.column('run_id')[first]} scenario "
+            f"{sums.column('scenario_id')[first]} sum to {sums.column('p_sum')[first].as_py():.9f}, "
+            f"not 1 (tolerance {PROBABILITY_SUM_TOLERANCE:g}); {bad.size} run/scenario groups affected"
+        )
+
+
+def _check_run_ids(table: str, data: pa.Table, run_id: str) -> None:
+    if "run_id" in data.column_names and table in FACT_TABLES + ("failures",) and data.num_rows:
+        others = pc.unique(pc.filter(data.column("run_id"), pc.not_equal(data.column("run_id"), run_id)))
+        if len(others):
+            raise WarehouseError(f"table {table}: shard of run {run_id} holds rows of run {others[0]}")
+
+
+def _insert(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table, *, only_new_keys: bool) -> None:
+    """Insert by column name from a registered Arrow table (the caller owns the transaction)."""
+    verb = "insert or ignore into" if only_new_keys else "insert into"
+    con.register(_INPUT_VIEW, data)
+    try:
+        con.execute(f"{verb} {table} by name select * from {_INPUT_VIEW}").fetchall()
+    finally:
+        con.unregister(_INPUT_VIEW)
+
+
+def _scenario_count(tables: Mapping[str, pa.Table]) -> int:
+    ids: set[str] = set()
+    for data in tables.values():
+        if "scenario_id" in data.column_names:
+            ids.update(pc.unique(data.column("scenario_id")).to_pylist())
+    return len(ids)
+
+
+def shard_recorded(con: duckdb.DuckDBPyConnection, run_id: str, shard_id: str) -> bool:
+    """True when the shard was committed earlier (the driver skips its work)."""
+    rows = con.execute(
+        "select count(*) from ingest_shards where run_id = ? and shard_id = ?", [run_id, shard_id]
+    ).fetchall()
+    return bool(rows[0][0])
+
+
+def write_shard(
+    con: duckdb.DuckDBPyConnection,
+    run_id: str,
+    shard_id: str,
+    tables: Mapping[str, pa.Table],
+    *,
+    n_scenarios: int | None = None,
+) -> bool:
+    """Write every table of one shard and its `ingest_shards` row in ONE transaction.
+
+    Returns False (writing nothing) when the shard is already recorded. On any error the whole
+    transaction is rolled back and `WarehouseError` names the table and the problem. `n_scenarios`
+    defaults to the distinct scenario ids in the tables.
+    """
+    unknown = sorted(set(tables) - set(SHARD_TABLE_ORDER))
+    if unknown:
+        raise WarehouseError(f"shard {run_id}/{shard_id}: tables {unknown} cannot be written by a shard")
+    for name, data in tables.items():
+        _check_columns(con, name, data)
+        _check_run_ids(name, data, run_id)
+    if "mode_probs" in tables:
+        check_probability_sums(tables["mode_probs"])
+    count = _scenario_count(tables) if n_scenarios is None else n_scenarios
+
+    con.execute("begin transaction")
+    current = "ingest_shards"
+    try:
+        if shard_recorded(con, run_id, shard_id):
+            con.execute("rollback")
+            return False
+        for current in SHARD_TABLE_ORDER:
+            if current in tables:
+                only_new = current in SHARED_TABLES or current == "failures"
+                _insert(con, current, tables[current], only_new_keys=only_new)
+        current = "ingest_shards"
+        con.execute(
+            "insert into ingest_shards (run_id, shard_id, n_scenarios, completed_at) "
+            "values (?, ?, ?, current_timestamp)",
+            [run_id, shard_id, count],
+        )
+        con.execute("commit")
+    except duckdb.Error as error:
+        con.execute("rollback")
+        raise WarehouseError(f"shard {run_id}/{shard_id}: table {current}: {error}") from error
+    return True
+
+
+def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> int:
+    """Insert the rows of `data` whose key is new; identical (or any) re-insert of a key is a no-op.
+
+    Returns the number of rows inserted. Meant for runs, settings and scenario-level rows.
+    """
+    _check_columns(con, table, data)
+    if table == "mode_probs":
+        check_probability_sums(data)
+    before = con.execute(f"select count(*) from {table}").fetchall()[0][0]
+    con.execute("begin transaction")
+    try:
+        _insert(con, table, data, only_new_keys=True)
+        con.execute("commit")
+    except duckdb.Error as error:
+        con.execute("rollback")
+        raise WarehouseError(f"table {table}: {error}") from error
+    return int(con.execute(f"select count(*) from {table}").fetchall()[0][0] - before)
+
+
+def record_failure(con: duckdb.DuckDBPyConnection, run_id: str, scenario_id: str, stage: str, reason: str) -> bool:
+    """Record that `scenario_id` failed at `stage`; False when that failure was already recorded."""
+    rows = con.execute(
+        "insert or ignore into failures (run_id, scenario_id, stage, reason, recorded_at) "
+        "values (?, ?, ?, ?, current_timestamp)",
+        [run_id, scenario_id, stage, reason],
+    ).fetchall()
+    return bool(rows[0][0])
