@@ -2,9 +2,9 @@
 
 Selection (no recorded outcome enters it): for each run, the joint arm's temperature tau* on the
 matching grid whose run-mean N_eff is nearest the control's run-mean N_eff at tau = 1 (ties: the
-smaller tau). The matching grid is every lambda = 1 setting at the base footprint and horizon whose
-tau is of kind 'matching' or is a grid tau inside the matching range; the joint arm does not depend
-on lambda, so those settings give the joint arm at every matching tau.
+smaller tau). The matching grid is every lambda = 1 setting (kind 'grid' or 'matching') at the base footprint and
+horizon whose tau is in MATCHING_TAUS_M; the joint arm does not depend on lambda, so those settings
+give the joint arm at every matching tau.
 
 Path (per scenario, then crossed over seeds and scenarios with each run's tau* held fixed):
     total    = regret_control(tau=1) - regret_joint(tau=1)
@@ -30,6 +30,13 @@ REFERENCE_TAU_M = 1.0
 BASE_FOOTPRINT_SCALE = 1.0
 BASE_HORIZON_S = 6.0
 COMPONENTS = ("matching_total", "matching_path", "matching_residual")
+# The paper's post-hoc matching grid (the same list as planner.settings.MATCHING_TAUS_M, which the
+# analysis may not import; a test keeps the two equal).
+MATCHING_TAUS_M = (
+    (0.05, 0.10, 0.25, 0.50, 1.0, 1.5)
+    + tuple(2.0 + 0.25 * k for k in range(11))  # 2.0 .. 4.5 in 0.25 m steps
+    + (5.0, 5.5, 6.0, 7.0, 8.0)
+)
 
 
 @dataclass(frozen=True)
@@ -65,13 +72,12 @@ def _base(settings: pl.DataFrame) -> pl.DataFrame:
 
 
 def matching_grid(axes: Axes) -> pl.DataFrame:
-    """The matching-grid settings (columns t, setting_id, tau_m, ...), ascending tau."""
+    """The matching-grid settings present in the warehouse (columns t, setting_id, tau_m, ...), ascending tau."""
     base = _base(axes.settings)
-    matching_taus = base.filter(pl.col("kind") == "matching")["tau_m"]
-    if matching_taus.len() == 0:
+    grid = base.filter(pl.col("tau_m").round(6).is_in([round(t, 6) for t in MATCHING_TAUS_M]))
+    if grid.filter(pl.col("kind") == "matching").height == 0:
         raise ValueError("the warehouse has no settings of kind 'matching'")
-    low, high = matching_taus.min(), matching_taus.max()
-    return base.filter(pl.col("tau_m").is_between(low, high)).unique("tau_m", keep="first").sort("tau_m")
+    return grid.unique("tau_m", keep="first").sort("tau_m")
 
 
 def _run_means(values: NDArrayFloat, present: np.ndarray) -> NDArrayFloat:

@@ -46,7 +46,8 @@ def _read_tracks(parquet_path: Path) -> tuple[str, str, list[TrackArrays]]:
     try:
         av2_scenario = load_argoverse_scenario_parquet(parquet_path)
     except Exception as exc:  # pyarrow/pandas/av2 raise many types for unreadable files
-        raise ScenarioError(parquet_path, f"cannot read scenario parquet ({type(exc).__name__}: {exc})") from exc
+        problem = f"cannot read scenario parquet ({type(exc).__name__}: {exc})"
+        raise ScenarioError(parquet_path, problem) from exc
     try:
         tracks = [track_to_arrays(track) for track in av2_scenario.tracks]
     except ValueError as exc:
@@ -107,7 +108,12 @@ def load_scenario(scenario_dir: Path) -> Scenario:
     agents = [av, *traffic]
     arrays = _stack(agents, frame)
 
-    map_features = extract_map_features(_read_map(map_path), frame)
+    try:
+        map_features = extract_map_features(_read_map(map_path), frame)
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(map_path, str(exc)) from exc
     av_speed_mps = float(np.hypot(*arrays["history_velocity_mps"][0, CURRENT_STEP]))
     routes = build_routes(map_features, av_speed_mps)
     if not routes:

@@ -2,12 +2,14 @@
 
 Lane centerlines come from `ArgoverseStaticMap.get_lane_segment_centerline` (real AV2 map JSON has
 no centerline key); lanes, crosswalks and drivable areas are kept when any of their vertices lies
-within `MAP_RADIUS_M` of the AV (drivable areas: when their bounding box reaches that near), which covers 6 s of travel at highway speed with room to spare.
+within `MAP_RADIUS_M` of the AV (drivable areas: when their bounding box reaches that near), which
+covers 6 s of travel at highway speed with room to spare.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from av2.geometry.interpolate import NUM_CENTERLINE_INTERP_PTS, compute_midpoint_line
 from av2.map.map_api import ArgoverseStaticMap
 
 from ingest.frame import AVFrame
@@ -40,6 +42,36 @@ def _bbox_near(points_m: NDArrayFloat, radius_m: float) -> bool:
     return bool(np.all(low <= radius_m) and np.all(high >= -radius_m))
 
 
+def _optional_id(lane_id: int | None) -> int | None:
+    return None if lane_id is None else int(lane_id)
+
+
+def _drop_repeated_points(polyline: NDArrayFloat) -> NDArrayFloat:
+    """Remove consecutive duplicate vertices (zero-length segments break av2's arc interpolation)."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(polyline, axis=0), axis=1) > 1e-9])
+    return polyline[keep]
+
+
+def lane_centerline_city_m(static_map: ArgoverseStaticMap, lane_id: int) -> NDArrayFloat:
+    """(10, 3) centerline from the map API; boundaries with repeated vertices are cleaned first.
+
+    Raises:
+        ValueError: the lane's boundaries give no finite centerline even after cleaning.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centerline = static_map.get_lane_segment_centerline(lane_id)
+        if np.isfinite(centerline).all():
+            return centerline
+        segment = static_map.vector_lane_segments[lane_id]
+        left = _drop_repeated_points(segment.left_lane_boundary.xyz)
+        right = _drop_repeated_points(segment.right_lane_boundary.xyz)
+        if len(left) >= 2 and len(right) >= 2:
+            centerline, _ = compute_midpoint_line(left, right, num_interp_pts=NUM_CENTERLINE_INTERP_PTS)
+            if np.isfinite(centerline).all():
+                return centerline
+    raise ValueError(f"lane {lane_id} has degenerate boundaries (no finite centerline)")
+
+
 def extract_lanes(static_map: ArgoverseStaticMap, frame: AVFrame, radius_m: float) -> tuple[Lane, ...]:
     """Lane segments near the AV, sorted by lane id; neighbour/successor ids are kept as the map has them."""
     lanes: list[Lane] = []
@@ -49,7 +81,7 @@ def extract_lanes(static_map: ArgoverseStaticMap, frame: AVFrame, radius_m: floa
         right = frame.points_to_av(segment.right_lane_boundary.xyz)
         if not (_near(left, radius_m) or _near(right, radius_m)):
             continue
-        centerline = frame.points_to_av(static_map.get_lane_segment_centerline(lane_id))
+        centerline = frame.points_to_av(lane_centerline_city_m(static_map, lane_id))
         lanes.append(
             Lane(
                 lane_id=int(lane_id),
@@ -60,8 +92,8 @@ def extract_lanes(static_map: ArgoverseStaticMap, frame: AVFrame, radius_m: floa
                 lane_type=str(segment.lane_type.value),
                 successors=tuple(int(i) for i in segment.successors),
                 predecessors=tuple(int(i) for i in segment.predecessors),
-                left_neighbor_id=None if segment.left_neighbor_id is None else int(segment.left_neighbor_id),
-                right_neighbor_id=None if segment.right_neighbor_id is None else int(segment.right_neighbor_id),
+                left_neighbor_id=_optional_id(segment.left_neighbor_id),
+                right_neighbor_id=_optional_id(segment.right_neighbor_id),
             )
         )
     return tuple(lanes)
@@ -73,7 +105,8 @@ def extract_map_features(
     """Lanes, crosswalk polygons and drivable-area polygons within `radius_m`, in the AV frame."""
     crosswalks = []
     for crossing_id in sorted(static_map.vector_pedestrian_crossings):
-        polygon = _open_polygon(frame.points_to_av(static_map.vector_pedestrian_crossings[crossing_id].polygon))
+        crossing = static_map.vector_pedestrian_crossings[crossing_id]
+        polygon = _open_polygon(frame.points_to_av(crossing.polygon))
         if _near(polygon, radius_m):
             crosswalks.append(polygon)
     drivable = []

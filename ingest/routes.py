@@ -89,7 +89,9 @@ def resample_polyline(polyline_m: NDArrayFloat, start_m: float, spacing_m: float
     stations = np.arange(start_m, arc[-1], spacing_m)
     if len(stations) == 0 or arc[-1] - stations[-1] > 1e-9:
         stations = np.append(stations, arc[-1])
-    return np.stack([np.interp(stations, arc, polyline_m[:, 0]), np.interp(stations, arc, polyline_m[:, 1])], 1)
+    x = np.interp(stations, arc, polyline_m[:, 0])
+    y = np.interp(stations, arc, polyline_m[:, 1])
+    return np.stack([x, y], axis=1)
 
 
 def _lane_length_m(lane: Lane) -> float:
@@ -147,7 +149,9 @@ def enumerate_lane_paths(
     return sorted(set(finished))
 
 
-def _route_centerline_m(lanes_by_id: Mapping[int, Lane], lane_ids: Sequence[int], start_arc_m: float) -> NDArrayFloat:
+def _route_centerline_m(
+    lanes_by_id: Mapping[int, Lane], lane_ids: Sequence[int], start_arc_m: float
+) -> NDArrayFloat:
     """(Q, 2) evenly spaced centerline of a lane path, from the AV's projection to the path's end."""
     pieces = [lanes_by_id[lane_ids[0]].centerline_m]
     for lane_id in lane_ids[1:]:

@@ -103,7 +103,9 @@ def _shrink(sizes: Sequence[int], available: int, what: str) -> list[int]:
         shrunk = [max(1, n) if s > 0 else 0 for s, n in zip(sizes, shrunk, strict=True)]
     while sum(shrunk) > available:
         shrunk[shrunk.index(max(shrunk))] -= 1
-    warnings.warn(f"{what}: {needed} scenarios asked, only {available} exist; sizes shrunk to {shrunk}", stacklevel=3)
+    warnings.warn(
+        f"{what}: {needed} scenarios asked, only {available} exist; sizes shrunk to {shrunk}", stacklevel=3
+    )
     return shrunk
 
 
@@ -127,7 +129,9 @@ def plan_splits(
         raise ValueError("split sizes must be non-negative")
     sizes = sorted(set(int(s) for s in train_sizes))
     train_order = hash_order(list(train_ids), seed)
-    n_ckpt, n_train_max = _shrink([n_checkpoint_val, max(sizes, default=0)], len(train_order), "train partition")
+    n_ckpt, n_train_max = _shrink(
+        [n_checkpoint_val, max(sizes, default=0)], len(train_order), "train partition"
+    )
     checkpoint = tuple(train_order[:n_ckpt])
     pool = train_order[n_ckpt : n_ckpt + n_train_max]
     # Shrunk training sets keep their size ratios (1,000 : 5,000), so nesting stays meaningful.
@@ -185,7 +189,8 @@ def check_disjoint(plan: SplitPlan) -> dict[str, dict[str, int]]:
     problems = [f"{name} has duplicate ids" for name, ids in roles.items() if len(set(ids)) != len(ids)]
     sizes = sorted(plan.train_ids_by_size)
     for small, large in zip(sizes, sizes[1:]):
-        if plan.train_ids_by_size[large][: len(plan.train_ids_by_size[small])] != plan.train_ids_by_size[small]:
+        inner, outer = plan.train_ids_by_size[small], plan.train_ids_by_size[large]
+        if outer[: len(inner)] != inner:
             problems.append(f"training set {small} is not nested in training set {large}")
     intersections = {
         f"{a} & {b}": len(set(roles[a]) & set(roles[b])) for a, b in combinations(roles, 2)

@@ -76,7 +76,9 @@ def is_intersection_scene(scenario: Scenario) -> bool:
     return any(route_enters_intersection(scenario, route) for route in scenario.routes)
 
 
-def _point_segment_distance_m(points_m: NDArrayFloat, start_m: NDArrayFloat, end_m: NDArrayFloat) -> NDArrayFloat:
+def _point_segment_distance_m(
+    points_m: NDArrayFloat, start_m: NDArrayFloat, end_m: NDArrayFloat
+) -> NDArrayFloat:
     """(P,) distance from each of (P, 2) points to the segment start-end."""
     seg = end_m - start_m
     seg_len_sq = float(seg @ seg)
@@ -114,9 +116,8 @@ def is_converging_scene(scenario: Scenario) -> bool:
         if not scenario.history_valid[i, CURRENT_STEP]:
             continue
         velocity = scenario.history_velocity_mps[i, CURRENT_STEP]
-        threshold = (
-            PEDESTRIAN_MOVING_SPEED_MPS if scenario.actor_type[i] == ActorType.PEDESTRIAN else MOVING_SPEED_MPS
-        )
+        is_pedestrian = scenario.actor_type[i] == ActorType.PEDESTRIAN
+        threshold = PEDESTRIAN_MOVING_SPEED_MPS if is_pedestrian else MOVING_SPEED_MPS
         if float(np.hypot(*velocity)) <= threshold:
             continue
         position = scenario.history_xy_m[i, CURRENT_STEP]
@@ -129,14 +130,22 @@ def stratum_of(converging: bool, intersection: bool, multi_route: bool) -> Strat
     """Combine the three flags into one of the six strata (intersection only splits multi-route scenes)."""
     if not multi_route:
         return Stratum.CONVERGING_SINGLE_ROUTE if converging else Stratum.SINGLE_ROUTE
+    if converging and intersection:
+        return Stratum.CONVERGING_INTERSECTION_MULTI_ROUTE
     if converging:
-        return Stratum.CONVERGING_INTERSECTION_MULTI_ROUTE if intersection else Stratum.CONVERGING_OTHER_MULTI_ROUTE
-    return Stratum.NONCONVERGING_INTERSECTION_MULTI_ROUTE if intersection else Stratum.NONCONVERGING_OTHER_MULTI_ROUTE
+        return Stratum.CONVERGING_OTHER_MULTI_ROUTE
+    if intersection:
+        return Stratum.NONCONVERGING_INTERSECTION_MULTI_ROUTE
+    return Stratum.NONCONVERGING_OTHER_MULTI_ROUTE
 
 
 def classify_stratum(scenario: Scenario) -> Stratum:
     """The scenario's stratum from observed motion and map only."""
-    return stratum_of(is_converging_scene(scenario), is_intersection_scene(scenario), has_multiple_routes(scenario))
+    return stratum_of(
+        converging=is_converging_scene(scenario),
+        intersection=is_intersection_scene(scenario),
+        multi_route=has_multiple_routes(scenario),
+    )
 
 
 def near_actor_within_m(scenario: Scenario, radius_m: float = 20.0) -> bool:

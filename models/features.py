@@ -108,46 +108,54 @@ def resample_polyline(points_m: NDArrayFloat, n_points: int) -> NDArrayFloat:
     points_m = np.asarray(points_m, dtype=np.float64)
     if points_m.ndim != 2 or points_m.shape[1] != 2 or len(points_m) == 0:
         raise ValueError(f"polyline must be (V, 2) with V >= 1, got shape {points_m.shape}")
-    if len(points_m) == 1:
-        return np.repeat(points_m, n_points, axis=0)
-    arc_m = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points_m, axis=0), axis=1))])
+    steps = np.diff(points_m, axis=0)
+    arc_m = np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
     if arc_m[-1] <= 0:
         return np.repeat(points_m[:1], n_points, axis=0)
-    wanted = np.linspace(0.0, arc_m[-1], n_points)
-    return np.stack([np.interp(wanted, arc_m, points_m[:, k]) for k in range(2)], axis=1)
+    wanted = arc_m[-1] * (np.arange(n_points) / (n_points - 1))
+    x_m = np.interp(wanted, arc_m, points_m[:, 0])
+    y_m = np.interp(wanted, arc_m, points_m[:, 1])
+    return np.stack([x_m, y_m], axis=1)
 
 
-def _polyline_features(points_m: NDArrayFloat, is_crosswalk: bool, is_intersection: bool) -> NDArrayFloat:
-    """(Q, MAP_FEATURES) features of resampled points."""
-    direction = np.diff(points_m, axis=0)
-    direction = np.concatenate([direction, direction[-1:]], axis=0)
-    norm = np.linalg.norm(direction, axis=1, keepdims=True)
+def _polyline_features(points_m: NDArrayFloat, flags: NDArrayFloat) -> NDArrayFloat:
+    """(P, Q, MAP_FEATURES) features of resampled points (P, Q, 2) with per-polyline flags (P, 2)."""
+    direction = np.diff(points_m, axis=1)
+    direction = np.concatenate([direction, direction[:, -1:]], axis=1)
+    norm = np.hypot(direction[..., 0], direction[..., 1])[..., None]
     unit = np.divide(direction, norm, out=np.zeros_like(direction), where=norm > 0)
-    flags = np.broadcast_to([float(is_crosswalk), float(is_intersection)], (len(points_m), 2))
-    return np.concatenate([points_m / ABSOLUTE_POSITION_SCALE_M, unit, flags], axis=1)
+    flags_q = np.broadcast_to(flags[:, None, :], points_m.shape[:2] + (2,))
+    return np.concatenate([points_m / ABSOLUTE_POSITION_SCALE_M, unit, flags_q], axis=2)
 
 
 def _map_polylines(scenario: Scenario, n_points: int, max_polylines: int) -> NDArrayFloat32:
-    """(P, Q, MAP_FEATURES) lane centerlines and closed crosswalk outlines nearest the AV."""
-    polylines: list[tuple[NDArrayFloat, bool, bool]] = []
-    for lane in scenario.map.lanes:
-        polylines.append((resample_polyline(lane.centerline_m, n_points), False, lane.is_intersection))
-    for polygon in scenario.map.crosswalks_m:
-        closed = np.concatenate([polygon, polygon[:1]], axis=0)
-        polylines.append((resample_polyline(closed, n_points), True, False))
-    if not polylines:
+    """(P, Q, MAP_FEATURES) lane centerlines and closed crosswalk outlines nearest the AV.
+
+    Nearness is the closest raw vertex to the AV; only the kept polylines are resampled.
+    """
+    outlines = [np.asarray(lane.centerline_m, dtype=np.float64) for lane in scenario.map.lanes]
+    outlines += [np.concatenate([polygon, polygon[:1]], axis=0) for polygon in scenario.map.crosswalks_m]
+    if not outlines:
         return np.zeros((0, n_points, MAP_FEATURES), dtype=np.float32)
-    distance_m = np.array([np.linalg.norm(points, axis=1).min() for points, _, _ in polylines])
+    flags = np.array(
+        [(0.0, float(lane.is_intersection)) for lane in scenario.map.lanes]
+        + [(1.0, 0.0)] * len(scenario.map.crosswalks_m)
+    )
+    distance_m = np.array([np.sqrt((points**2).sum(axis=1).min()) for points in outlines])
     keep = np.argsort(distance_m, kind="stable")[:max_polylines]
-    stacked = np.stack([_polyline_features(*polylines[k]) for k in keep])
-    return stacked.astype(np.float32)
+    resampled = np.stack([resample_polyline(outlines[k], n_points) for k in keep])
+    return _polyline_features(resampled, flags[keep]).astype(np.float32)
 
 
-def featurize(scenario: Scenario, map_points_per_polyline: int = 10, max_polylines: int = 64) -> SceneFeatures:
+def featurize(
+    scenario: Scenario, map_points_per_polyline: int = 10, max_polylines: int = 64
+) -> SceneFeatures:
     """Arrays the networks read for one scenario (targets included; they are unused at inference)."""
     n_agents = scenario.n_agents
     if n_agents < 1 or scenario.track_ids[0] != "AV":
-        raise ValueError(f"scenario {scenario.scenario_id}: agent 0 must be the AV, got {scenario.track_ids[:1]}")
+        raise ValueError(
+            f"scenario {scenario.scenario_id}: agent 0 must be the AV, got {scenario.track_ids[:1]}"
+        )
     expected = {
         "history_xy_m": (n_agents, N_OBSERVED_STEPS, 2),
         "history_velocity_mps": (n_agents, N_OBSERVED_STEPS, 2),

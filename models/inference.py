@@ -70,7 +70,9 @@ def _forward_batches(
     return results
 
 
-def predict_joint(model: Predictor, scenarios: Sequence[Scenario], batch_size: int = 64) -> list[JointForecast]:
+def predict_joint(
+    model: Predictor, scenarios: Sequence[Scenario], batch_size: int = 64
+) -> list[JointForecast]:
     """Joint forecasts: AV modes (6, 60, 2), traffic modes (6, A, 60, 2), scene probabilities (6,)."""
     return [
         JointForecast(
@@ -82,7 +84,9 @@ def predict_joint(model: Predictor, scenarios: Sequence[Scenario], batch_size: i
     ]
 
 
-def predict_marginal(model: Predictor, scenarios: Sequence[Scenario], batch_size: int = 64) -> list[MarginalForecast]:
+def predict_marginal(
+    model: Predictor, scenarios: Sequence[Scenario], batch_size: int = 64
+) -> list[MarginalForecast]:
     """Marginal forecasts: AV (6, 60, 2) + (6,), traffic (A, 6, 60, 2) + (A, 6)."""
     return [
         MarginalForecast(

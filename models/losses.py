@@ -177,7 +177,11 @@ def marginal_loss(
 
 
 def validation_min_ade(
-    model_kind: str, trajectories_m: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, agent_mask: torch.Tensor
+    model_kind: str,
+    trajectories_m: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    agent_mask: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-scene group-balanced minADE (B,) and which scenes count (B,): the early-stopping metric.
 

@@ -94,7 +94,9 @@ def actor_metrics(
     )
 
 
-def _scenario_row(scenario: Scenario, per_agent_modes: list[tuple[NDArrayFloat, NDArrayFloat]]) -> ForecastMetrics:
+def _scenario_row(
+    scenario: Scenario, per_agent_modes: list[tuple[NDArrayFloat, NDArrayFloat]]
+) -> ForecastMetrics:
     """Average actor metrics over agents (AV first) that have a valid future step."""
     if len(per_agent_modes) != scenario.n_agents:
         raise ValueError(
@@ -121,13 +123,15 @@ def _scenario_row(scenario: Scenario, per_agent_modes: list[tuple[NDArrayFloat, 
 def joint_forecast_metrics(scenario: Scenario, forecast: JointForecast) -> ForecastMetrics:
     """Sanity row of a joint forecast, each actor scored on its marginal (scene-mode trajectories, p_m)."""
     per_agent = [(forecast.av_xy_m, forecast.probs)]
-    per_agent += [(forecast.traffic_xy_m[:, a], forecast.probs) for a in range(forecast.traffic_xy_m.shape[1])]
+    n_traffic = forecast.traffic_xy_m.shape[1]
+    per_agent += [(forecast.traffic_xy_m[:, a], forecast.probs) for a in range(n_traffic)]
     return _scenario_row(scenario, per_agent)
 
 
 def marginal_forecast_metrics(scenario: Scenario, forecast: MarginalForecast) -> ForecastMetrics:
     """Sanity row of a marginal forecast (each actor's own modes and probabilities)."""
     per_agent = [(forecast.av_xy_m, forecast.av_probs)]
-    per_agent += [(forecast.traffic_xy_m[a], forecast.traffic_probs[a]) for a in range(forecast.traffic_xy_m.shape[0])]
+    n_traffic = forecast.traffic_xy_m.shape[0]
+    per_agent += [(forecast.traffic_xy_m[a], forecast.traffic_probs[a]) for a in range(n_traffic)]
     return _scenario_row(scenario, per_agent)
 

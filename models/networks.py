@@ -93,7 +93,9 @@ class JointPredictor(nn.Module):
         self.encoder = SceneEncoder(config)
         self.mode_embedding = nn.Parameter(torch.randn(N_LEARNED_MODES, d) * 0.1)
         self.trajectory_head = nn.Sequential(
-            nn.Linear(d, config.joint_decoder_hidden), nn.ReLU(), nn.Linear(config.joint_decoder_hidden, N_FUTURE_STEPS * 2)
+            nn.Linear(d, config.joint_decoder_hidden),
+            nn.ReLU(),
+            nn.Linear(config.joint_decoder_hidden, N_FUTURE_STEPS * 2),
         )
         self.scene_logit_head = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, N_MODES))
 

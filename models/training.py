@@ -69,7 +69,9 @@ def deterministic_torch(num_threads: int) -> Iterator[None]:
         torch.set_num_threads(previous_threads)
 
 
-def compute_loss(model_kind: str, model: torch.nn.Module, batch: dict[str, torch.Tensor], config: TrainConfig) -> LossTerms:
+def compute_loss(
+    model_kind: str, model: torch.nn.Module, batch: dict[str, torch.Tensor], config: TrainConfig
+) -> LossTerms:
     """Forward one batch and return the kind's loss terms."""
     output = model(batch)
     loss_fn = joint_loss if model_kind == "joint" else marginal_loss
@@ -116,12 +118,17 @@ def _result_from(payload: dict[str, Any], checkpoint_path: Path) -> TrainResult:
     )
 
 
-def _check_resumable(payload: dict[str, Any], config: TrainConfig, model_kind: str, seed: int, data_ids: dict[str, list[str]]) -> None:
+def _check_resumable(
+    payload: dict[str, Any], config: TrainConfig, model_kind: str, seed: int, data_ids: dict[str, list[str]]
+) -> None:
     """Refuse to resume a checkpoint written for another run."""
     expected = {"model_kind": model_kind, "seed": seed, "config": config.to_dict(), **data_ids}
     for key, value in expected.items():
         if payload.get(key) != value:
-            raise ValueError(f"checkpoint was written for a different run: {key} differs ({payload.get(key)!r} != {value!r})")
+            raise ValueError(
+                f"checkpoint was written for a different run: {key} differs"
+                f" ({payload.get(key)!r} != {value!r})"
+            )
 
 
 def train_run(
@@ -158,7 +165,9 @@ def train_run(
         val_bank = FeatureBank.from_scenarios(val_scenarios, config)
         torch.manual_seed(seed)
         model: JointPredictor | MarginalPredictor = build_predictor(model_kind, config)
-        optimizer = torch.optim.AdamW(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+        optimizer = torch.optim.AdamW(
+            model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+        )
         shuffle = torch.Generator().manual_seed(seed)
         state: dict[str, Any] = {
             "model_kind": model_kind,
@@ -184,7 +193,9 @@ def train_run(
 
         while state["epoch"] < config.max_epochs:
             epoch = state["epoch"] + 1
-            train_loss = _train_epoch(model_kind, model, optimizer, train_bank, shuffle, config, epoch, progress)
+            train_loss = _train_epoch(
+                model_kind, model, optimizer, train_bank, shuffle, config, epoch, progress
+            )
             val_metric = validation_metric(model_kind, model, val_bank)
             if val_metric < state["best_val_metric"]:
                 state.update(best_val_metric=val_metric, best_epoch=epoch, epochs_without_improvement=0)

@@ -208,3 +208,72 @@ def sat_overlap_gap(
     """Overlap flags (Na, Nb, T) and conservative gaps (Na, Nb, T), >= 0, at one footprint scale."""
     sep = sat_separation_m(a, b, (scale,), chunk_rows)[0]
     return sep <= 0, np.maximum(sep, 0)
+
+
+def _window_boxes(t: BoxTracks, window: int, reach: np.ndarray) -> np.ndarray:
+    """Axis-aligned bounds (N, W, 4) of each track's centers per window of steps, grown by `reach` (N,)."""
+    n, steps = t.x_m.shape
+    n_win = -(-steps // window)
+    pad = n_win * window - steps
+    x = np.pad(t.x_m, ((0, 0), (0, pad)), mode="edge").reshape(n, n_win, window)
+    y = np.pad(t.y_m, ((0, 0), (0, pad)), mode="edge").reshape(n, n_win, window)
+    r = reach[:, None]
+    return np.stack([x.min(-1) - r, y.min(-1) - r, x.max(-1) + r, y.max(-1) + r], axis=-1)
+
+
+def sat_separation_near_m(
+    a: BoxTracks, b: BoxTracks, scales: Sequence[float], cutoff_m: float, window_steps: int = 10
+) -> npt.NDArray[np.floating]:
+    """Like `sat_separation_m`, but pairs certainly separated by more than `cutoff_m` read +inf.
+
+    For costs that saturate beyond a distance (the clearance margin): per window of steps, a pair
+    whose center bounds, grown by sqrt(2) (bounding radii at the largest scale + cutoff), do not
+    touch is skipped; the test runs on the remaining (pair, window) blocks only.
+    """
+    if a.n_steps != b.n_steps:
+        raise ValueError(f"box tracks differ in steps: {a.n_steps} vs {b.n_steps}")
+    dtype = np.result_type(a.x_m.dtype, b.x_m.dtype)
+    scale_arr = np.asarray(scales, dtype=dtype)
+    steps = a.n_steps
+    out = np.full((len(scale_arr), a.n_tracks, b.n_tracks, steps), np.inf, dtype=dtype)
+    if a.n_tracks == 0 or b.n_tracks == 0:
+        return out
+    # The SAT separation is at least |d| / sqrt(2) - (R_a + R_b) (R: bounding radii; the larger of
+    # the projections of d on a's two orthogonal axes is >= |d| / sqrt(2)), so a pair whose centers
+    # stay sqrt(2) (cutoff + R_a + R_b) apart in x or y is separated by more than the cutoff.
+    s_max = float(scale_arr.max())
+    ra = np.sqrt(2.0) * (s_max * np.hypot(a.half_length_m[:, 0], a.half_width_m[:, 0]) + cutoff_m)
+    rb = np.sqrt(2.0) * s_max * np.hypot(b.half_length_m[:, 0], b.half_width_m[:, 0])
+    wa, wb = _window_boxes(a, window_steps, ra), _window_boxes(b, window_steps, rb)
+    touch = (
+        (wa[:, None, :, 0] <= wb[None, :, :, 2])
+        & (wb[None, :, :, 0] <= wa[:, None, :, 2])
+        & (wa[:, None, :, 1] <= wb[None, :, :, 3])
+        & (wb[None, :, :, 1] <= wa[:, None, :, 3])
+    )  # (Na, Nb, W)
+    i, j, w = np.nonzero(touch)
+    if i.size == 0:
+        return out
+    t = np.minimum(w[:, None] * window_steps + np.arange(window_steps)[None, :], steps - 1)  # (P, window)
+    # Flat indices once; np.take on raveled arrays is much cheaper than 2-D fancy indexing.
+    lin_a, lin_b = i[:, None] * steps + t, j[:, None] * steps + t
+    lin_out = (i[:, None] * b.n_tracks + j[:, None]) * steps + t
+
+    def take(arr: np.ndarray, lin: np.ndarray) -> np.ndarray:
+        return np.take(arr.reshape(-1), lin)
+
+    dx = take(b.x_m, lin_b) - take(a.x_m, lin_a)
+    dy = take(b.y_m, lin_b) - take(a.y_m, lin_a)
+    ac, asn, bc, bs = take(a.cos, lin_a), take(a.sin, lin_a), take(b.cos, lin_b), take(b.sin, lin_b)
+    cd = np.abs(ac * bc + asn * bs)
+    sd = np.abs(ac * bs - asn * bc)
+    ahl, ahw, bhl, bhw = a.half_length_m[i], a.half_width_m[i], b.half_length_m[j], b.half_width_m[j]
+    proj = (np.abs(dx * ac + dy * asn), np.abs(dy * ac - dx * asn), np.abs(dx * bc + dy * bs), np.abs(dy * bc - dx * bs))
+    rad = (ahl + bhl * cd + bhw * sd, ahw + bhl * sd + bhw * cd, bhl + ahl * cd + ahw * sd, bhw + ahl * sd + ahw * cd)
+    flat_out = out.reshape(len(scale_arr), -1)
+    for k, s in enumerate(scale_arr):
+        sep = proj[0] - s * rad[0]
+        for p, r in zip(proj[1:], rad[1:], strict=True):
+            np.maximum(sep, p - s * r, out=sep)
+        flat_out[k, lin_out] = sep
+    return out

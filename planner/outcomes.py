@@ -17,7 +17,7 @@ from ingest.scenario import SAMPLE_HZ, Scenario
 from planner.config import PlannerConfig
 from planner.costs import clearance_term, closest_separation_m, collision_term, total_cost
 from planner.footprints import candidate_tracks, recorded_traffic_tracks
-from planner.geometry import sat_separation_m
+from planner.geometry import sat_separation_near_m
 from planner.records import CandidateSet, RecordedOutcomes
 
 
@@ -45,8 +45,9 @@ def score_recorded_outcomes(
     n_cand = len(candidates.candidate_ids)
     valid = scenario.future_valid[1:, : config.n_steps]
     if scenario.n_traffic and n_cand:
-        sep = sat_separation_m(
-            candidate_tracks(candidates, config), recorded_traffic_tracks(scenario, config), scales, config.sat_chunk_rows
+        sep = sat_separation_near_m(
+            candidate_tracks(candidates, config), recorded_traffic_tracks(scenario, config), scales,
+            config.clearance_margin_m,
         )
         closest = closest_separation_m(sep, valid)  # (S, C, T)
     else:

@@ -19,7 +19,7 @@ from planner.config import PlannerConfig
 from planner.costs import clearance_term, collision_term
 from planner.fallback import expected_clearance_term, expected_collision
 from planner.footprints import candidate_tracks, predicted_traffic_tracks
-from planner.geometry import concat_tracks, sat_separation_m
+from planner.geometry import concat_tracks, sat_separation_near_m
 from planner.records import CandidateSet, RunScores
 
 
@@ -61,7 +61,8 @@ def score_run(
             predicted_traffic_tracks(scenario, marginal.traffic_xy_m, actor_axis=0, config=config),
         ]
     )
-    sep = sat_separation_m(candidate_tracks(candidates, config), tracks, scales, config.sat_chunk_rows)
+    # Only separations inside the clearance margin matter to any cost term.
+    sep = sat_separation_near_m(candidate_tracks(candidates, config), tracks, scales, config.clearance_margin_m)
     n_joint = N_MODES * n_actors
     closest = sep[:, :, :n_joint].reshape(len(scales), n_cand, N_MODES, n_actors, n_steps).min(axis=3)
     per_mode = sep[:, :, n_joint:].reshape(len(scales), n_cand, n_actors, N_MODES, n_steps)

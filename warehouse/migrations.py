@@ -41,6 +41,13 @@ comment on table schema_version is 'Applied schema migrations, one row per sql/s
 comment on column schema_version.version is 'Migration number NNN.';
 comment on column schema_version.name is 'Migration name (the file name without number and extension).';
 comment on column schema_version.applied_at is 'When the migration was applied.';
+create table if not exists schema_views (
+    view_name varchar primary key,
+    sql_text varchar not null
+);
+comment on table schema_views is 'Text each derived view was last created from; views are re-created when their file changes.';
+comment on column schema_views.view_name is 'View name (sql/views/<view_name>.sql).';
+comment on column schema_views.sql_text is 'The view file''s text at creation.';
 """
 
 
@@ -81,12 +88,20 @@ def _view_comment(sql_text: str) -> str:
     return " ".join(lines)
 
 
+def _views_current(con: duckdb.DuckDBPyConnection) -> bool:
+    """True when every view exists and was created from its file's current text."""
+    stored = dict(con.execute("select view_name, sql_text from schema_views").fetchall())
+    existing = {r[0] for r in con.execute("select view_name from duckdb_views() where not internal").fetchall()}
+    return all(name in existing and stored.get(name) == load_sql(f"views/{name}.sql") for name in VIEW_ORDER)
+
+
 def create_views(con: duckdb.DuckDBPyConnection) -> None:
     """(Re-)create every view of `VIEW_ORDER` from its file, with its header comment as COMMENT ON VIEW."""
     for name in VIEW_ORDER:
         text = load_sql(f"views/{name}.sql")
         con.execute(f"create or replace view {name} as\n{text}")
         con.execute(f"comment on view {name} is $${_view_comment(text)}$$")
+        con.execute("insert or replace into schema_views values (?, ?)", [name, text])
 
 
 def migrate(con: duckdb.DuckDBPyConnection) -> int:
@@ -95,7 +110,11 @@ def migrate(con: duckdb.DuckDBPyConnection) -> int:
     Returns the schema version afterwards (`SCHEMA_VERSION`); raises `WarehouseError` when the
     database is newer than this code or a migration fails (that migration is rolled back whole).
     """
-    con.execute(_SCHEMA_VERSION_DDL)
+    has_bookkeeping = con.execute(
+        "select count(*) from duckdb_tables() where table_name = 'schema_views' and schema_name = 'main'"
+    ).fetchall()[0][0]
+    if not has_bookkeeping:
+        con.execute(_SCHEMA_VERSION_DDL)
     version = current_version(con)
     if version > SCHEMA_VERSION:
         raise WarehouseError(
@@ -112,6 +131,8 @@ def migrate(con: duckdb.DuckDBPyConnection) -> int:
         except duckdb.Error as error:
             con.execute("rollback")
             raise WarehouseError(f"migration {path.name} failed: {error}") from error
+    if _views_current(con):
+        return SCHEMA_VERSION
     con.execute("begin transaction")
     try:
         create_views(con)

@@ -43,6 +43,31 @@ FACT_TABLES = (
     "forecast_metrics",
     "forecast_paths",
 )
+_CANDIDATE = ("candidates", ("scenario_id", "candidate_id"), ("scenario_id", "candidate_id"))
+_ROUTE = ("routes", ("scenario_id", "route_id"), ("scenario_id", "route_id"))
+_SETTING = ("settings", ("setting_id",), ("setting_id",))
+_RUN = ("runs", ("run_id",), ("run_id",))
+# Large facts carry no index (it would multiply the file size); the writer enforces their key and
+# references instead: table -> (key columns, ((referenced table, referenced columns, own columns), ...)).
+UNINDEXED_FACTS: dict[str, tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]]] = {
+    "av_mode_distances": (("run_id", "scenario_id", "candidate_id", "mode"), (_RUN, _CANDIDATE)),
+    "candidate_support": (("run_id", "scenario_id", "candidate_id"), (_RUN, _CANDIDATE)),
+    "traffic_costs": (("run_id", "scenario_id", "candidate_id", "mode", "footprint_scale"), (_RUN, _CANDIDATE)),
+    "fallback_costs": (("run_id", "scenario_id", "candidate_id", "footprint_scale"), (_RUN, _CANDIDATE)),
+    "route_decisions": (
+        ("run_id", "scenario_id", "route_id", "setting_id", "arm"),
+        (
+            _RUN, _ROUTE, _SETTING,
+            ("candidates", ("scenario_id", "candidate_id"), ("scenario_id", "preselected_candidate_id")),
+            ("candidates", ("scenario_id", "candidate_id"), ("scenario_id", "selected_candidate_id")),
+        ),
+    ),
+    "route_comparisons": (("run_id", "scenario_id", "route_id", "setting_id"), (_RUN, _ROUTE, _SETTING)),
+    "forecast_paths": (
+        ("run_id", "scenario_id", "forecast", "mode", "track_id"),
+        (_RUN, ("scenarios", ("scenario_id",), ("scenario_id",))),
+    ),
+}
 # Foreign-key order: referenced tables first.
 SHARD_TABLE_ORDER = SHARED_TABLES + FACT_TABLES + ("failures",)
 _INPUT_VIEW = "_warehouse_input"
@@ -95,10 +120,63 @@ def _insert(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table, *, only_
     """Insert by column name from a registered Arrow table (the caller owns the transaction)."""
     verb = "insert or ignore into" if only_new_keys else "insert into"
     con.register(_INPUT_VIEW, data)
+    con.execute(f"{verb} {table} by name select * from {_INPUT_VIEW}").fetchall()
+    con.unregister(_INPUT_VIEW)
+
+
+def _rollback(con: duckdb.DuckDBPyConnection) -> None:
+    """Roll back, then drop a leftover input view (unregistering inside an aborted transaction fails)."""
+    con.execute("rollback")
     try:
-        con.execute(f"{verb} {table} by name select * from {_INPUT_VIEW}").fetchall()
-    finally:
         con.unregister(_INPUT_VIEW)
+    except duckdb.Error:
+        pass
+
+
+def _check_unindexed_fact(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> None:
+    """Key uniqueness and references of an index-free fact (inside the shard's transaction).
+
+    Keys cannot collide with earlier shards: every scenario-run of such a fact must come with its
+    `mode_probs` rows in the same shard (checked before), and `mode_probs` has a primary key.
+    """
+    key, references = UNINDEXED_FACTS[table]
+    con.register(_INPUT_VIEW, data)
+    cols = ", ".join(key)
+    dup = con.execute(
+        f"select {cols}, count(*) as n from {_INPUT_VIEW} group by {cols} having count(*) > 1 limit 1"
+    ).fetchall()
+    if dup:
+        raise WarehouseError(f"table {table}: duplicate key ({cols}) = {dup[0][:-1]} ({dup[0][-1]} rows)")
+    for target, target_cols, own_cols in references:
+        on = " and ".join(f"t.{tc} = i.{oc}" for tc, oc in zip(target_cols, own_cols, strict=True))
+        missing = con.execute(
+            f"select {', '.join('i.' + c for c in own_cols)}, count(*) over () from {_INPUT_VIEW} as i "
+            f"anti join {target} as t on {on} limit 1"
+        ).fetchall()
+        if missing:
+            raise WarehouseError(
+                f"table {table}: violates foreign key ({', '.join(own_cols)}) -> {target}: "
+                f"{missing[0][-1]} rows refer to missing keys, first {missing[0][:-1]}"
+            )
+    con.unregister(_INPUT_VIEW)
+
+
+def _check_scenario_runs_have_probs(tables: Mapping[str, pa.Table]) -> None:
+    """Every scenario-run in an index-free fact must have its mode_probs in the same shard."""
+    with_probs = set()
+    if "mode_probs" in tables:
+        probs = tables["mode_probs"]
+        with_probs = set(zip(probs.column("run_id").to_pylist(), probs.column("scenario_id").to_pylist(), strict=True))
+    for name in UNINDEXED_FACTS:
+        if name in tables and tables[name].num_rows:
+            pairs = tables[name].group_by(["run_id", "scenario_id"]).aggregate([])
+            found = set(zip(pairs.column("run_id").to_pylist(), pairs.column("scenario_id").to_pylist(), strict=True))
+            orphan = found - with_probs
+            if orphan:
+                raise WarehouseError(
+                    f"table {name}: scenario-runs {sorted(orphan)[:3]} have no mode_probs rows in this shard; "
+                    "write a scenario-run's facts together in one shard"
+                )
 
 
 def _scenario_count(tables: Mapping[str, pa.Table]) -> int:
@@ -139,6 +217,7 @@ def write_shard(
         _check_run_ids(name, data, run_id)
     if "mode_probs" in tables:
         check_probability_sums(tables["mode_probs"])
+    _check_scenario_runs_have_probs(tables)
     count = _scenario_count(tables) if n_scenarios is None else n_scenarios
 
     con.execute("begin transaction")
@@ -150,6 +229,8 @@ def write_shard(
         for current in SHARD_TABLE_ORDER:
             if current in tables:
                 only_new = current in SHARED_TABLES or current == "failures"
+                if current in UNINDEXED_FACTS:
+                    _check_unindexed_fact(con, current, tables[current])
                 _insert(con, current, tables[current], only_new_keys=only_new)
         current = "ingest_shards"
         con.execute(
@@ -158,8 +239,11 @@ def write_shard(
             [run_id, shard_id, count],
         )
         con.execute("commit")
+    except WarehouseError as error:
+        _rollback(con)
+        raise WarehouseError(f"shard {run_id}/{shard_id}: {error}") from error
     except duckdb.Error as error:
-        con.execute("rollback")
+        _rollback(con)
         raise WarehouseError(f"shard {run_id}/{shard_id}: table {current}: {error}") from error
     return True
 
@@ -167,8 +251,11 @@ def write_shard(
 def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> int:
     """Insert the rows of `data` whose key is new; identical (or any) re-insert of a key is a no-op.
 
-    Returns the number of rows inserted. Meant for runs, settings and scenario-level rows.
+    Returns the number of rows inserted. Meant for runs, settings and scenario-level rows; facts
+    without an index go through `write_shard`, which enforces their keys.
     """
+    if table in UNINDEXED_FACTS:
+        raise WarehouseError(f"table {table}: write run facts through write_shard, which checks their keys")
     _check_columns(con, table, data)
     if table == "mode_probs":
         check_probability_sums(data)
@@ -178,7 +265,7 @@ def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) 
         _insert(con, table, data, only_new_keys=True)
         con.execute("commit")
     except duckdb.Error as error:
-        con.execute("rollback")
+        _rollback(con)
         raise WarehouseError(f"table {table}: {error}") from error
     return int(con.execute(f"select count(*) from {table}").fetchall()[0][0] - before)
 

@@ -78,7 +78,7 @@ def split_by_length(polyline_m: NDArrayFloat, piece_lengths_m: list[float]) -> l
     cuts[-1] = s_m[-1]
     pieces = []
     for a_m, b_m in zip(cuts[:-1], cuts[1:]):
-        inside = (s_m > a_m) & (s_m < b_m)
+        inside = (s_m > a_m + 0.05) & (s_m < b_m - 0.05)  # no near-duplicate points at the cuts
         s_piece = np.concatenate([[a_m], s_m[inside], [b_m]])
         pieces.append(
             np.stack([np.interp(s_piece, s_m, polyline_m[:, 0]), np.interp(s_piece, s_m, polyline_m[:, 1])], axis=1)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ingest.synth import geometry as geo
 from ingest.synth.roads import RoadNetwork
 from ingest.typing import NDArrayFloat
 
@@ -19,29 +20,28 @@ ROAD_HEIGHT_M = 0.0
 
 def _points(points_m: NDArrayFloat) -> list[dict[str, float]]:
     """AV2 point list; rounded to centimetres like the real archives (and so the files stay small)."""
-    rounded = np.round(points_m, 2)
-    return [{"x": float(x), "y": float(y), "z": ROAD_HEIGHT_M} for x, y in rounded]
+    return [{"x": x, "y": y, "z": ROAD_HEIGHT_M} for x, y in np.round(points_m, 2).tolist()]
 
 
 def map_archive(network: RoadNetwork) -> dict:
     """The JSON-ready dict of one map archive."""
-    lane_segments = {
-        str(lane.lane_id): {
+    lane_segments = {}
+    for lane in network.lanes:
+        half_normal_m = 0.5 * lane.width_m * geo.left_normals(lane.centerline_m)
+        lane_segments[str(lane.lane_id)] = {
             "centerline": _points(lane.centerline_m),
             "id": lane.lane_id,
             "is_intersection": lane.is_intersection,
             "lane_type": lane.lane_type,
-            "left_lane_boundary": _points(lane.left_boundary_m),
+            "left_lane_boundary": _points(lane.centerline_m + half_normal_m),
             "left_lane_mark_type": lane.left_mark_type,
             "left_neighbor_id": lane.left_neighbor_id,
             "predecessors": list(lane.predecessors),
-            "right_lane_boundary": _points(lane.right_boundary_m),
+            "right_lane_boundary": _points(lane.centerline_m - half_normal_m),
             "right_lane_mark_type": lane.right_mark_type,
             "right_neighbor_id": lane.right_neighbor_id,
             "successors": list(lane.successors),
         }
-        for lane in network.lanes
-    }
     crossings = {
         str(c.crosswalk_id): {"edge1": _points(c.edge1_m), "edge2": _points(c.edge2_m), "id": c.crosswalk_id}
         for c in network.crosswalks

@@ -1,4 +1,4 @@
-"""Write a simulated scene as an AV2 scenario parquet with av2's own serializer.
+"""Write a simulated scene as an AV2 scenario parquet in av2's own table layout.
 
 States are converted from the local frame to the synthetic city frame here, so maps and tracks
 share one frame, as in AV2.
@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from av2.datasets.motion_forecasting.data_schema import (
     ArgoverseScenario,
     ObjectState,
@@ -80,8 +81,46 @@ def build_scenario(
     )
 
 
-def write_scenario(path: Path, scenario: ArgoverseScenario) -> None:
-    """Serialize with av2; the file must be named scenario_<id>.parquet."""
+def scenario_frame(scenario: ArgoverseScenario) -> pd.DataFrame:
+    """The table av2's `serialize_argoverse_scenario_parquet` writes, built in one pass.
+
+    av2 builds one DataFrame per track column by column, which costs ~0.2 s per scenario under
+    pandas 3; this builds the same columns (names, order, dtypes) at once. A test checks equality.
+    """
+    rows = [(s.observed, track.track_id, track.object_type.value, track.category.value, s.timestep,
+             s.position[0], s.position[1], s.heading, s.velocity[0], s.velocity[1])
+            for track in scenario.tracks for s in track.object_states]
+    columns = list(zip(*rows))
+    frame = pd.DataFrame({
+        "observed": np.array(columns[0], dtype=bool),
+        "track_id": pd.array(columns[1], dtype="str"),
+        "object_type": pd.array(columns[2], dtype="str"),
+        "object_category": np.array(columns[3], dtype=np.int64),
+        "timestep": np.array(columns[4], dtype=np.int64),
+        "position_x": np.array(columns[5], dtype=np.float64),
+        "position_y": np.array(columns[6], dtype=np.float64),
+        "heading": np.array(columns[7], dtype=np.float64),
+        "velocity_x": np.array(columns[8], dtype=np.float64),
+        "velocity_y": np.array(columns[9], dtype=np.float64),
+    })
+    frame["scenario_id"] = scenario.scenario_id
+    frame["start_timestamp"] = scenario.timestamps_ns[0]
+    frame["end_timestamp"] = scenario.timestamps_ns[-1]
+    frame["num_timestamps"] = len(scenario.timestamps_ns)
+    frame["focal_track_id"] = scenario.focal_track_id
+    frame["city"] = scenario.city_name
+    if scenario.map_id is not None:
+        frame["map_id"] = scenario.map_id
+    if scenario.slice_id is not None:
+        frame["slice_id"] = scenario.slice_id
+    return frame
+
+
+def write_scenario(path: Path, scenario: ArgoverseScenario, *, via_av2: bool = False) -> None:
+    """Write `scenario_<id>.parquet`: av2's table layout, by default through the one-pass builder."""
     if path.name != f"scenario_{scenario.scenario_id}.parquet":
         raise ValueError(f"AV2 scenario files are named scenario_<id>.parquet, got {path.name}")
-    serialize_argoverse_scenario_parquet(path, scenario)
+    if via_av2:
+        serialize_argoverse_scenario_parquet(path, scenario)
+    else:
+        scenario_frame(scenario).to_parquet(path)

@@ -19,8 +19,8 @@ from ingest.synth.traffic import PATH_SPACING_M, AgentPlan
 from ingest.typing import NDArrayFloat
 
 OBSERVED_S = 4.9  # t = 49 after t = 0
-LAYOUT_SHARES = {"four_way": 0.36, "t_junction": 0.24, "fork": 0.10, "single_straight": 0.18, "single_curved": 0.12}
-CONFLICT_SHARE = {"four_way": 0.58, "t_junction": 0.58, "fork": 0.5, "single_straight": 0.3, "single_curved": 0.3}
+LAYOUT_SHARES = {"four_way": 0.34, "t_junction": 0.22, "fork": 0.13, "single_straight": 0.19, "single_curved": 0.12}
+CONFLICT_SHARE = {"four_way": 0.58, "t_junction": 0.58, "fork": 0.5, "single_straight": 0.4, "single_curved": 0.4}
 FAR_JUNCTION_SHARE = 0.15  # AV more than 50 m before the junction at t = 49
 CITIES = ("synth-harbor", "synth-mesa", "synth-ridge")
 STATIC_TYPES = ("static", "background", "construction", "riderless_bicycle")
@@ -188,15 +188,17 @@ def compose_scene(rng: np.random.Generator) -> Scene:
                     placer.vehicle(list(chain), stop_m - 8.0 * k, 0.0, held=True)
     # far-away traffic on every entry, and traffic that already left the junction
     for chain in other_chains:
-        if rng.random() < 0.5:
+        if rng.random() < 0.85:
             route = random_route(network, list(chain), 400.0, rng)
             speed = float(rng.uniform(7.0, 13.0))
             if junction:
                 placer.vehicle(route, rng.uniform(0.0, 25.0), speed)
-                if rng.random() < 0.6:
+                placer.vehicle(route, rng.uniform(40.0, 70.0), speed)
+                if rng.random() < 0.8:
                     placer.vehicle(route, _chain_length_m(network, chain) + 45.0 + rng.uniform(0.0, 60.0), speed)
             else:
-                placer.vehicle(route, rng.uniform(0.0, 300.0), speed)
+                for _ in range(int(rng.integers(1, 4))):
+                    placer.vehicle(route, rng.uniform(0.0, 300.0), speed)
 
     # --- pedestrians
     crosswalks = list(network.crosswalks)
@@ -211,6 +213,23 @@ def compose_scene(rng: np.random.Generator) -> Scene:
         line = crosswalks[int(rng.integers(len(crosswalks)))].walk_line_m
         line = line if rng.random() < 0.5 else line[::-1].copy()
         placer.pedestrian(line, -float(rng.uniform(1.5, 4.0)), 1.3, held=True)
+
+    # --- parked cars at the kerb and pedestrians on the pavement, walking along the road
+    for _ in range(int(rng.integers(1, 6))):
+        chain = network.entry_chains[int(rng.integers(len(network.entry_chains)))]
+        lane = network.lane_by_id[chain[int(rng.integers(max(1, len(chain) - 2)))]]
+        mid = lane.centerline_m[len(lane.centerline_m) // 2]
+        normal = geo.left_normals(lane.centerline_m)[len(lane.centerline_m) // 2]
+        tangent = np.array([normal[1], -normal[0]])
+        kerb = mid - normal * (0.5 * lane.width_m + float(rng.uniform(1.2, 1.8)))
+        if rng.random() < 0.5:
+            path_m = geo.resample(np.stack([kerb - 2.0 * tangent, kerb + 2.0 * tangent]), PATH_SPACING_M)
+            if placer.free(kerb, 6.0):
+                placer.plans.append(AgentPlan("vehicle", path_m, (), (), 2.0, 0.0, 0.0, 0.0, True))
+        else:
+            walk = np.stack([kerb - normal * 2.0 - 15.0 * tangent, kerb - normal * 2.0 + 15.0 * tangent])
+            placer.pedestrian(walk if rng.random() < 0.5 else walk[::-1].copy(), float(rng.uniform(0.0, 10.0)),
+                              float(rng.uniform(0.9, 1.5)))
 
     # --- cyclists, buses, motorcyclists
     bike_chains = [c for c in network.entry_chains if network.lane_by_id[c[0]].lane_type == "BIKE"]

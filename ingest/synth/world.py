@@ -15,7 +15,7 @@ import uuid
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
+from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 
 import numpy as np
@@ -148,7 +148,9 @@ def write_synthetic_world(
         results = map(_generate_many, jobs)
         pool = None
     else:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+        # fork: workers only run numpy/pandas code, and scripts need no __main__ guard
+        method = "fork" if "fork" in get_all_start_methods() else "spawn"
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context(method))
         results = pool.map(_generate_many, jobs)
     try:
         for batch in results:

@@ -14,14 +14,14 @@ comment on column mode_probs.mode is 'Global scene-mode index 0..5 (0 = constant
 comment on column mode_probs.p is 'Scene-level probability p_m in [0, 1].';
 
 create table av_mode_distances (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     candidate_id varchar not null,
     mode integer not null check (mode between 0 and 5),
-    distance_m double not null check (distance_m >= 0),
-    primary key (run_id, scenario_id, candidate_id, mode),
-    foreign key (scenario_id, candidate_id) references candidates (scenario_id, candidate_id)
+    distance_m double not null check (distance_m >= 0)
 );
+-- Key (run_id, scenario_id, candidate_id, mode) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table av_mode_distances is 'Mean distance d(c, x_m) over 6 s between each candidate and each predicted AV mode: the input of Eq. (4).';
 comment on column av_mode_distances.run_id is 'Run whose AV modes were compared.';
 comment on column av_mode_distances.scenario_id is 'Scenario of the candidate.';
@@ -30,14 +30,14 @@ comment on column av_mode_distances.mode is 'AV mode index 0..5.';
 comment on column av_mode_distances.distance_m is 'Mean Euclidean distance over the 6 s horizon (m).';
 
 create table candidate_support (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     candidate_id varchar not null,
     min_distance_m double not null check (min_distance_m >= 0),
-    supported boolean not null,
-    primary key (run_id, scenario_id, candidate_id),
-    foreign key (scenario_id, candidate_id) references candidates (scenario_id, candidate_id)
+    supported boolean not null
 );
+-- Key (run_id, scenario_id, candidate_id) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table candidate_support is 'Support decision of each candidate: some AV mode within the run''s support threshold. Shared by both arms.';
 comment on column candidate_support.run_id is 'Run whose AV modes and threshold decided support.';
 comment on column candidate_support.scenario_id is 'Scenario of the candidate.';
@@ -60,16 +60,16 @@ comment on column route_support.route_id is 'Route judged.';
 comment on column route_support.fallback is 'True when the whole route uses the marginal fallback costs.';
 
 create table traffic_costs (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     candidate_id varchar not null,
     mode integer not null check (mode between 0 and 5),
     footprint_scale double not null check (footprint_scale > 0),
     collision double not null check (collision in (0, 1)),
-    clearance_cost double not null check (clearance_cost >= 0),
-    primary key (run_id, scenario_id, candidate_id, mode, footprint_scale),
-    foreign key (scenario_id, candidate_id) references candidates (scenario_id, candidate_id)
+    clearance_cost double not null check (clearance_cost >= 0)
 );
+-- Key (run_id, scenario_id, candidate_id, mode, footprint_scale) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table traffic_costs is 'Cost terms of each candidate against each predicted traffic scene y_m, per footprint scale; weighted by candidate_weights.';
 comment on column traffic_costs.run_id is 'Run whose traffic scenes were scored.';
 comment on column traffic_costs.scenario_id is 'Scenario of the candidate.';
@@ -80,15 +80,15 @@ comment on column traffic_costs.collision is '1 when the candidate footprint ove
 comment on column traffic_costs.clearance_cost is 'Unweighted clearance term: time mean of max(0, (4 - r_t)/4)^2 (weight 10).';
 
 create table fallback_costs (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     candidate_id varchar not null,
     footprint_scale double not null check (footprint_scale > 0),
     collision double not null check (collision >= 0 and collision <= 1),
-    clearance_cost double not null check (clearance_cost >= 0),
-    primary key (run_id, scenario_id, candidate_id, footprint_scale),
-    foreign key (scenario_id, candidate_id) references candidates (scenario_id, candidate_id)
+    clearance_cost double not null check (clearance_cost >= 0)
 );
+-- Key (run_id, scenario_id, candidate_id, footprint_scale) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table fallback_costs is 'Marginal-fallback expectations of the cost terms, used for every candidate of a fallback route by both arms.';
 comment on column fallback_costs.run_id is 'Run whose marginal predictor was used.';
 comment on column fallback_costs.scenario_id is 'Scenario of the candidate.';
@@ -120,21 +120,19 @@ comment on column recorded_outcomes.cost is '100 overlap + 10 clearance + progre
 comment on column recorded_outcomes.regret is 'Recorded-trajectory overlap regret: cost minus the lowest cost on the candidate''s route (>= 0).';
 
 create table route_decisions (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     route_id varchar not null,
-    setting_id varchar not null references settings (setting_id),
+    setting_id varchar not null,
     arm varchar not null check (arm in ('joint', 'control')),
     preselected_candidate_id varchar not null,
     selected_candidate_id varchar not null,
     preselected_cost double not null,
     selected_cost double not null,
-    fallback boolean not null,
-    primary key (run_id, scenario_id, route_id, setting_id, arm),
-    foreign key (scenario_id, route_id) references routes (scenario_id, route_id),
-    foreign key (scenario_id, preselected_candidate_id) references candidates (scenario_id, candidate_id),
-    foreign key (scenario_id, selected_candidate_id) references candidates (scenario_id, candidate_id)
+    fallback boolean not null
 );
+-- Key (run_id, scenario_id, route_id, setting_id, arm) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table route_decisions is 'Each arm''s choice on each route at each setting: before fallback (preselected) and offline (selected, after fallback).';
 comment on column route_decisions.run_id is 'Run whose forecast was planned with.';
 comment on column route_decisions.scenario_id is 'Scenario of the route.';
@@ -148,15 +146,15 @@ comment on column route_decisions.selected_cost is 'Offline cost of the offline 
 comment on column route_decisions.fallback is 'True when the route uses the marginal fallback; identical for both arms.';
 
 create table route_comparisons (
-    run_id varchar not null references runs (run_id),
+    run_id varchar not null,
     scenario_id varchar not null,
     route_id varchar not null,
-    setting_id varchar not null references settings (setting_id),
+    setting_id varchar not null,
     cost_changed boolean not null,
-    rank_changed boolean not null,
-    primary key (run_id, scenario_id, route_id, setting_id),
-    foreign key (scenario_id, route_id) references routes (scenario_id, route_id)
+    rank_changed boolean not null
 );
+-- Key (run_id, scenario_id, route_id, setting_id) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table route_comparisons is 'Control-versus-joint comparison of the whole candidate cost vector of a route (the funnel''s first two steps).';
 comment on column route_comparisons.run_id is 'Run compared.';
 comment on column route_comparisons.scenario_id is 'Scenario of the route.';
@@ -212,14 +210,15 @@ comment on column candidate_paths.candidate_id is 'Candidate drawn.';
 comment on column candidate_paths.xy_m is 'Flattened points at t = 0, 1, ..., 6 s (7 points) in the AV frame (m).';
 
 create table forecast_paths (
-    run_id varchar not null references runs (run_id),
-    scenario_id varchar not null references scenarios (scenario_id),
+    run_id varchar not null,
+    scenario_id varchar not null,
     forecast varchar not null check (forecast in ('joint')),
     mode integer not null check (mode between 0 and 5),
     track_id varchar not null,
-    xy_m float[] not null,
-    primary key (run_id, scenario_id, forecast, mode, track_id)
+    xy_m float[] not null
 );
+-- Key (run_id, scenario_id, forecast, mode, track_id) and references are enforced by warehouse.writers: DuckDB index structures here
+-- would multiply the file size and slow ingest ~10x at paper scale.
 comment on table forecast_paths is 'Forecast trajectories at 1 Hz per mode and track for the scenario viewer.';
 comment on column forecast_paths.run_id is 'Run whose predictor produced the forecast.';
 comment on column forecast_paths.scenario_id is 'Scenario forecast.';

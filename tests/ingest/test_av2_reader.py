@@ -140,6 +140,18 @@ class TestSelectionEdges:
         assert "ped-x/7" in scenario.track_ids
 
 
+def test_repeated_boundary_vertices_still_give_finite_centerlines(
+    write_modified, real_scenario_dir: Path
+) -> None:
+    map_data = json.loads(next(real_scenario_dir.glob("log_map_archive_*.json")).read_text())
+    for lane in map_data["lane_segments"].values():
+        for side in ("left_lane_boundary", "right_lane_boundary"):
+            lane[side].insert(1, dict(lane[side][1]))  # a zero-length segment on every boundary
+    scenario = load_scenario(write_modified(map_text=json.dumps(map_data)))
+    assert all(np.isfinite(lane.centerline_m).all() for lane in scenario.map.lanes)
+    assert len(scenario.routes) >= 1
+
+
 class TestBadInput:
     def test_missing_folder(self, tmp_path: Path) -> None:
         with pytest.raises(ScenarioError, match="does not exist"):
@@ -212,9 +224,13 @@ class TestScenarioCache:
 
         write_modified(shift_future)  # same folder, new file size/mtime
         after = load_scenarios([folder], tmp_path / "cache", progress=False)[0]
-        assert not np.allclose(before.future_xy_m[0][before.future_valid[0]], after.future_xy_m[0][after.future_valid[0]])
+        av_before = before.future_xy_m[0][before.future_valid[0]]
+        av_after = after.future_xy_m[0][after.future_valid[0]]
+        assert not np.allclose(av_before, av_after)
 
-    def test_process_pool_keeps_order(self, write_modified, real_scenario_dir: Path, real_scenario: Scenario) -> None:
+    def test_process_pool_keeps_order(
+        self, write_modified, real_scenario_dir: Path, real_scenario: Scenario
+    ) -> None:
         other = write_modified(lambda t: t[t["track_id"] != real_scenario.track_ids[1]])
         pooled = load_scenarios([real_scenario_dir, other], None, workers=2, progress=False)
         serial = load_scenarios([real_scenario_dir, other], None, workers=1, progress=False)

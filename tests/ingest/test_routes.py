@@ -46,6 +46,10 @@ def straight_lane(
     )
 
 
+def one_lane_map(lane: Lane) -> MapFeatures:
+    return MapFeatures(lanes=(lane,), crosswalks_m=(), drivable_areas_m=())
+
+
 def fork_map() -> MapFeatures:
     """AV lane 1 (-10..30 m) forks into lane 2 (straight) and lane 3 (left turn), each 60 m."""
     return MapFeatures(
@@ -109,22 +113,23 @@ class TestHandBuiltMaps:
         assert len(routes[0].lane_polygons_m) == 3  # lanes 1, 9 (right neighbour), 2
 
     def test_short_dead_end_gives_no_route(self) -> None:
-        short = MapFeatures(lanes=(straight_lane(1, (-5, 0), (MIN_ROUTE_LENGTH_M - 5.0, 0)),), crosswalks_m=(), drivable_areas_m=())
+        short = one_lane_map(straight_lane(1, (-5, 0), (MIN_ROUTE_LENGTH_M - 5.0, 0)))
         assert build_routes(short, av_speed_mps=3.0) == ()
 
     def test_map_end_beyond_minimum_is_kept(self) -> None:
         end_m = MIN_ROUTE_LENGTH_M + 5.0
-        lane_map = MapFeatures(lanes=(straight_lane(1, (-5, 0), (end_m, 0)),), crosswalks_m=(), drivable_areas_m=())
+        lane_map = one_lane_map(straight_lane(1, (-5, 0), (end_m, 0)))
         routes = build_routes(lane_map, av_speed_mps=20.0)
         assert len(routes) == 1 and routes[0].length_m == pytest.approx(end_m)
 
     def test_bike_lane_is_not_a_start_lane(self) -> None:
-        bike = MapFeatures(lanes=(straight_lane(1, (-5, 0), (100, 0), lane_type="BIKE"),), crosswalks_m=(), drivable_areas_m=())
+        bike = one_lane_map(straight_lane(1, (-5, 0), (100, 0), lane_type="BIKE"))
         assert build_routes(bike, av_speed_mps=3.0) == ()
 
     def test_at_most_four_routes_from_a_wide_fan(self) -> None:
         fan = [straight_lane(1, (-5, 0), (20, 0), tuple(range(10, 16)))]
-        fan += [straight_lane(10 + k, (20, 0), (20 + 80 * np.cos(a), 80 * np.sin(a))) for k, a in enumerate(np.linspace(-1, 1, 6))]
+        for k, angle in enumerate(np.linspace(-1.0, 1.0, 6)):
+            fan.append(straight_lane(10 + k, (20, 0), (20 + 80 * np.cos(angle), 80 * np.sin(angle))))
         routes = build_routes(MapFeatures(tuple(fan), (), ()), av_speed_mps=5.0)
         assert len(routes) == MAX_ROUTES
         assert routes == tuple(sorted(routes, key=lambda r: r.lane_ids))
@@ -143,7 +148,9 @@ def test_required_length_covers_the_fastest_candidate(speed: float, faster: floa
 
 @settings(max_examples=50, deadline=None)
 @given(
-    points=st.lists(st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=2, max_size=8, unique=True),
+    points=st.lists(
+        st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=2, max_size=8, unique=True
+    ),
     start_frac=st.floats(0.0, 0.9),
 )
 def test_resampling_keeps_spacing_and_endpoint(points: list, start_frac: float) -> None:

@@ -44,7 +44,13 @@ def plenty(n: int) -> dict[str, Stratum]:
     seed=st.integers(0, 2**31),
 )
 def test_roles_nested_disjoint_and_within_asked_sizes(
-    n_train: int, sizes: list[int], n_ckpt: int, n_support: int, n_eval: int, per_stratum: list[int], seed: int
+    n_train: int,
+    sizes: list[int],
+    n_ckpt: int,
+    n_support: int,
+    n_eval: int,
+    per_stratum: list[int],
+    seed: int,
 ) -> None:
     train_ids = [f"train-{k}" for k in range(n_train)]
     val = val_pool(dict(zip(STRATA, per_stratum, strict=True)))
@@ -55,14 +61,16 @@ def test_roles_nested_disjoint_and_within_asked_sizes(
     assert all(n == 0 for n in report["intersections"].values())
     ordered = sorted(plan.train_ids_by_size)
     for small, large in zip(ordered, ordered[1:]):
-        assert plan.train_ids_by_size[large][: len(plan.train_ids_by_size[small])] == plan.train_ids_by_size[small]
+        inner, outer = plan.train_ids_by_size[small], plan.train_ids_by_size[large]
+        assert outer[: len(inner)] == inner
     assert all(len(plan.train_ids_by_size[s]) <= s for s in ordered)
     assert len(plan.checkpoint_val_ids) <= n_ckpt and len(plan.support_dev_ids) <= n_support
     assert len(plan.evaluation_ids) <= n_eval
     assert set(plan.checkpoint_val_ids) <= set(train_ids)
     assert set(plan.evaluation_ids) | set(plan.support_dev_ids) <= set(val)
     if n_train >= n_ckpt + max(sizes):
-        assert len(plan.checkpoint_val_ids) == n_ckpt and all(len(plan.train_ids_by_size[s]) == s for s in ordered)
+        assert len(plan.checkpoint_val_ids) == n_ckpt
+        assert all(len(plan.train_ids_by_size[s]) == s for s in ordered)
     if len(val) >= n_eval + n_support:
         assert len(plan.evaluation_ids) == n_eval and len(plan.support_dev_ids) == n_support
 
@@ -109,9 +117,9 @@ def test_short_stratum_warns_and_fills_from_others() -> None:
     assert len(plan.evaluation_ids) == 100
     counts = Counter(plan.evaluation_strata.values())
     assert counts[Stratum.CONVERGING_INTERSECTION_MULTI_ROUTE] == 3
-    assert counts[Stratum.NONCONVERGING_INTERSECTION_MULTI_ROUTE] > largest_remainder(PAPER_STRATUM_COUNTS, 100)[
-        Stratum.NONCONVERGING_INTERSECTION_MULTI_ROUTE
-    ]
+    unconstrained = largest_remainder(PAPER_STRATUM_COUNTS, 100)
+    nonconverging = Stratum.NONCONVERGING_INTERSECTION_MULTI_ROUTE
+    assert counts[nonconverging] > unconstrained[nonconverging]
 
 
 def test_too_few_scenarios_shrink_with_a_warning() -> None:

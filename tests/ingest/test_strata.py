@@ -22,8 +22,11 @@ from ingest.strata import (
 )
 
 
-def with_actors(base: Scenario, states: list[tuple[tuple[float, float], tuple[float, float], ActorType]]) -> Scenario:
-    """The base scenario's AV, map and routes with only the given traffic actors (position, velocity, type) at t = 49."""
+ActorState = tuple[tuple[float, float], tuple[float, float], ActorType]  # position, velocity, type
+
+
+def with_actors(base: Scenario, states: list[ActorState]) -> Scenario:
+    """The base scenario's AV, map and routes with only the given traffic actors at t = 49."""
     n = 1 + len(states)
 
     def grow(array: np.ndarray) -> np.ndarray:
@@ -78,7 +81,9 @@ def test_six_strata_with_paper_counts() -> None:
     ],
     ids=lambda v: v.value if isinstance(v, Stratum) else str(v),
 )
-def test_flags_combine_into_strata(converging: bool, intersection: bool, multi: bool, expected: Stratum) -> None:
+def test_flags_combine_into_strata(
+    converging: bool, intersection: bool, multi: bool, expected: Stratum
+) -> None:
     assert stratum_of(converging, intersection, multi) is expected
 
 
@@ -147,7 +152,8 @@ class TestConvergingRule:
         route = max(real_scenario.routes, key=lambda r: r.length_m)
         target = route.centerline_m[int(90 / 0.5)]  # 90 m ahead
         start = (float(target[0]), float(target[1]) - 30.0)
-        scene = with_actors(dataclasses.replace(real_scenario, routes=(route,)), [(start, (0.0, 10.0), ActorType.VEHICLE)])
+        one_route = dataclasses.replace(real_scenario, routes=(route,))
+        scene = with_actors(one_route, [(start, (0.0, 10.0), ActorType.VEHICLE)])
         assert not is_converging_scene(scene)
 
     def test_near_actor_radius(self, real_scenario: Scenario) -> None:

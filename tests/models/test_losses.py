@@ -95,7 +95,9 @@ def test_marginal_loss_matches_hand_computation():
     assert terms.regression.item() == pytest.approx(balance(best), rel=1e-5)
 
 
-@pytest.mark.parametrize("loss_fn, logit_shape", [(joint_loss, (1, 6)), (marginal_loss, (1, 4, 6))], ids=["joint", "marginal"])
+@pytest.mark.parametrize(
+    "loss_fn, logit_shape", [(joint_loss, (1, 6)), (marginal_loss, (1, 4, 6))], ids=["joint", "marginal"]
+)
 def test_mode_zero_gets_no_regression_but_stays_in_classification(loss_fn, logit_shape):
     pred, target, mask, agent_mask = _tiny_scene()
     logits = torch.linspace(-1.0, 1.0, 6).expand(logit_shape)  # not uniform: CE then depends on the target
@@ -114,7 +116,9 @@ def test_mode_zero_gets_no_regression_but_stays_in_classification(loss_fn, logit
 
 def test_fallbacks_av_only_and_traffic_only():
     per_agent = torch.tensor([[2.0, 4.0, 6.0], [2.0, 4.0, 6.0], [2.0, 4.0, 6.0], [2.0, 4.0, 6.0]])
-    valid = torch.tensor([[True, True, True], [True, False, False], [False, True, True], [False, False, False]])
+    valid = torch.tensor(
+        [[True, True, True], [True, False, False], [False, True, True], [False, False, False]]
+    )
     balanced = group_balanced_mean(per_agent, valid)
     torch.testing.assert_close(balanced, torch.tensor([0.5 * 2 + 0.5 * 5, 2.0, 5.0, 0.0]))
 
@@ -140,7 +144,8 @@ def test_balanced_mean_is_invariant_to_traffic_order_and_counts(n_traffic, seed)
     per_agent = torch.rand(2, 3, 1 + n_traffic, generator=generator)
     valid = torch.rand(2, 1 + n_traffic, generator=generator) > 0.3
     base = group_balanced_mean(per_agent, valid)
-    permutation = torch.cat([torch.zeros(1, dtype=torch.long), 1 + torch.randperm(n_traffic, generator=generator)])
+    shuffled_traffic = 1 + torch.randperm(n_traffic, generator=generator)
+    permutation = torch.cat([torch.zeros(1, dtype=torch.long), shuffled_traffic])
     torch.testing.assert_close(group_balanced_mean(per_agent[..., permutation], valid[:, permutation]), base)
     doubled = torch.cat([per_agent, per_agent[..., 1:]], dim=-1)
     doubled_valid = torch.cat([valid, valid[:, 1:]], dim=-1)

@@ -45,7 +45,8 @@ def test_mode_zero_is_constant_velocity_to_the_bit(kind, config):
         last = scenario.history_valid.shape[1] - 1 - np.argmax(scenario.history_valid[:, ::-1], axis=1)
         rows = np.arange(n)
         elapsed_s = (np.arange(1, 61)[None, :] + (49 - last)[:, None]) * 0.1
-        expected = scenario.history_xy_m[rows, last][:, None] + scenario.history_velocity_mps[rows, last][:, None] * elapsed_s[..., None]
+        xy, velocity = scenario.history_xy_m[rows, last], scenario.history_velocity_mps[rows, last]
+        expected = xy[:, None] + velocity[:, None] * elapsed_s[..., None]
         mode0 = out.trajectories_m[b, 0, :n].detach().numpy()
         assert np.array_equal(mode0, expected.astype(np.float32))
     out.trajectories_m[:, 0].sum().backward()

@@ -7,8 +7,7 @@ from models.batching import FeatureBank
 from models.checkpoint import load_checkpoint
 from models.config import TrainConfig
 from models.networks import build_predictor
-from models.training import train_run
-from models.training import compute_loss, deterministic_torch
+from models.training import compute_loss, deterministic_torch, train_run
 from tests.models.scenario_factory import make_scenarios
 
 TINY = TrainConfig(max_epochs=3, early_stopping_patience=10, batch_size=4, train_sizes=(6,), seeds=(3,))
@@ -33,11 +32,12 @@ def test_tiny_batch_overfits(kind):
     config = TrainConfig()
     with deterministic_torch(1):
         torch.manual_seed(0)
-        batch = FeatureBank.from_scenarios(make_scenarios(2, seed=5, n_traffic=3), config).batch(torch.arange(2))
+        bank = FeatureBank.from_scenarios(make_scenarios(2, seed=5, n_traffic=3), config)
+        batch = bank.batch(torch.arange(2))
         model = build_predictor(kind, config)
         optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
         excess = []
-        for _ in range(120):
+        for _ in range(100):
             terms = compute_loss(kind, model, batch, config)
             optimizer.zero_grad()
             terms.total.backward()
@@ -81,11 +81,12 @@ def test_interrupted_run_resumes_to_the_same_weights(data, tmp_path):
         if record.epoch == 1:
             raise Interrupt
 
+    resumed_path = tmp_path / "resumed.pt"
     with pytest.raises(Interrupt):
-        train_run(TINY, train, val, "joint", 3, tmp_path / "resumed.pt", progress=False, epoch_callback=stop_after_first)
-    assert load_checkpoint(tmp_path / "resumed.pt")["epoch"] == 1
+        train_run(TINY, train, val, "joint", 3, resumed_path, False, epoch_callback=stop_after_first)
+    assert load_checkpoint(resumed_path)["epoch"] == 1
     seen = []
-    resumed = train_run(TINY, train, val, "joint", 3, tmp_path / "resumed.pt", progress=False, epoch_callback=seen.append)
+    resumed = train_run(TINY, train, val, "joint", 3, resumed_path, False, epoch_callback=seen.append)
     assert [r.epoch for r in seen] == [2, 3]
     a, b = load_checkpoint(straight.checkpoint_path), load_checkpoint(resumed.checkpoint_path)
     assert _states_equal(a["model_state"], b["model_state"])
@@ -101,7 +102,7 @@ def test_finished_run_returns_immediately(data, tmp_path):
     def must_not_train(record):
         raise AssertionError("a finished run trained again")
 
-    again = train_run(config, train, val, "marginal", 5, tmp_path / "m.pt", progress=False, epoch_callback=must_not_train)
+    again = train_run(config, train, val, "marginal", 5, first.checkpoint_path, False, must_not_train)
     assert again == first
 
 
