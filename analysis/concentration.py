@@ -59,7 +59,9 @@ def main(argv: list[str] | None = None) -> None:
 
     run_cli(
         "Candidate-conditioned concentration per setting.",
-        lambda ctx: concentration_table(ctx.concentration, concentration_rows(ctx.concentration, ctx.resamples)),
+        lambda ctx: concentration_table(
+            ctx.concentration, concentration_rows(ctx.concentration, ctx.resamples)
+        ),
         argv,
     )
 

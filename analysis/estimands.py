@@ -3,9 +3,9 @@
 Every reported quantity is a ratio of two sums over cells: a scenario mean is sum(x) / sum(present),
 a route-weighted rate is sum(changed routes) / sum(routes). The methods:
 
-- fixed_run: per run, scenarios resampled with replacement;
+- fixed_run: per run, scenarios resampled with replacement (the crossed draws' scenario counts);
 - crossed: per training size, seeds and (shared) scenario indices resampled (Owen 2007); pooled
-  rows hold the training sizes fixed, resample within each, and recompute the pooled ratio;
+  rows hold the training sizes fixed, resample seeds within each, and recompute the pooled ratio;
 - stratified: the crossed bootstrap with scenarios resampled within the fixed strata;
 - seed_t: a t interval over the run-level ratios of one training size (n - 1 df), descriptive.
 
@@ -23,15 +23,15 @@ import polars as pl
 
 from analysis.bootstrap import (
     DEFAULT_CHUNK,
+    DEFAULT_DTYPE,
     DEFAULT_REPLICATES,
     DEFAULT_SEED,
     CrossedDraws,
     NDArrayCounts,
-    crossed_ratio,
     draw_counts,
-    draw_crossed,
-    fixed_run_ratio,
-    pooled_crossed_ratio,
+    draw_stratified_counts,
+    scenario_sums,
+    seed_reduce,
 )
 from analysis.data import Axes
 from analysis.intervals import DEFAULT_CONFIDENCE, percentile_bounds, seed_t_bounds
@@ -55,32 +55,36 @@ INTERVAL_SCHEMA = {
 
 @dataclass(frozen=True)
 class Resamples:
-    """The analysis's bootstrap draws: one fixed-run count matrix, crossed and stratified per size."""
+    """The analysis's bootstrap draws.
+
+    Seeds are resampled within each training size; the scenario counts are shared by every run of
+    every size (all runs see the same scenarios, so scenarios are crossed with runs), which keeps the
+    pooled intervals honest about that sharing. The stratified bootstrap reuses the seed counts with
+    within-stratum scenario counts. Fixed-run intervals use the (unstratified) scenario counts: for
+    one run they are a plain scenario resample, so one matrix product serves both methods.
+    """
 
     seed: int
     n_replicates: int
-    fixed_run: NDArrayCounts  # (B, J), shared by every run (all runs see the same scenarios)
     train_sizes: tuple[int, ...]
-    crossed: tuple[CrossedDraws, ...]  # one per training size, in train_sizes order
-    stratified: tuple[CrossedDraws, ...]
+    seed_counts: tuple[NDArrayCounts, ...]  # (B, S_size) per training size, in train_sizes order
+    scenario_counts: NDArrayCounts  # (B, J)
+    stratified_counts: NDArrayCounts  # (B, J), every stratum keeps its size
 
     def crossed_for(self, train_size: int, stratified: bool = False) -> CrossedDraws:
         """The crossed (or stratum-preserving) draws of one training size."""
-        draws = self.stratified if stratified else self.crossed
-        return draws[self.train_sizes.index(train_size)]
+        seeds = self.seed_counts[self.train_sizes.index(train_size)]
+        return CrossedDraws(seeds, self.stratified_counts if stratified else self.scenario_counts)
 
 
 def draw_resamples(axes: Axes, n_replicates: int = DEFAULT_REPLICATES, seed: int = DEFAULT_SEED) -> Resamples:
-    """Every draw of the analysis, in a fixed order: fixed-run, crossed per size, stratified per size."""
+    """Every draw of the analysis, in a fixed order: seeds per size, scenarios, stratified scenarios."""
     rng = np.random.default_rng(seed)
-    n_scen = len(axes.scenario_ids)
-    fixed = draw_counts(rng, n_scen, n_replicates)
     sizes = axes.train_sizes
-    crossed = tuple(draw_crossed(rng, axes.runs_of_size(s).size, n_scen, n_replicates) for s in sizes)
-    strat = tuple(
-        draw_crossed(rng, axes.runs_of_size(s).size, n_scen, n_replicates, axes.stratum_code) for s in sizes
-    )
-    return Resamples(seed, n_replicates, fixed, sizes, crossed, strat)
+    seeds = tuple(draw_counts(rng, axes.runs_of_size(s).size, n_replicates) for s in sizes)
+    scenarios = draw_counts(rng, len(axes.scenario_ids), n_replicates)
+    stratified = draw_stratified_counts(rng, axes.stratum_code, n_replicates)
+    return Resamples(seed, n_replicates, sizes, seeds, scenarios, stratified)
 
 
 def empty_rows() -> pl.DataFrame:
@@ -137,6 +141,7 @@ def ratio_intervals(
     pooled: bool = False,
     confidence: float = DEFAULT_CONFIDENCE,
     chunk: int = DEFAULT_CHUNK,
+    dtype: type = DEFAULT_DTYPE,
 ) -> pl.DataFrame:
     """Point estimates and intervals of sum(numer) / sum(denom) per run, per size and pooled.
 
@@ -145,6 +150,7 @@ def ratio_intervals(
         setting_ids: (K,) labels of the K rows.
         methods: subset of METHODS to compute.
         pooled: also the crossed / stratified ratio pooled over training sizes held fixed.
+        dtype: precision of the count products (see analysis.bootstrap).
 
     Returns:
         Tidy interval rows (INTERVAL_SCHEMA).
@@ -160,35 +166,51 @@ def ratio_intervals(
     b, seed = resamples.n_replicates, resamples.seed
     per_run = _ratio(numer, denom, (2,))  # (K, R)
     frames = []
-    if "fixed_run" in methods:
-        reps = fixed_run_ratio(
-            numer.reshape(n_set * n_run, n_scen), denom.reshape(n_set * n_run, n_scen), resamples.fixed_run, chunk
-        ).reshape(n_set, n_run, b)
-        for r, run_id in enumerate(axes.run_ids):
-            bounds = percentile_bounds(per_run[:, r], reps[:, r], confidence)
-            frames.append(
-                _rows(estimand, setting_ids, "fixed_run", bounds.estimate, bounds.lo, bounds.hi,
-                      train_size=int(axes.train_size[r]), run_id=run_id, replicates=b, seed=seed)
-            )  # fmt: skip
     for stratified, method in ((False, "crossed"), (True, "stratified")):
-        if method not in methods:
+        wants_fixed = not stratified and "fixed_run" in methods
+        if method not in methods and not wants_fixed:
             continue
-        parts = []
+        tops, bottoms = [], []
         for size in axes.train_sizes:
             idx = axes.runs_of_size(size)
             draws = resamples.crossed_for(size, stratified)
-            parts.append((numer[:, idx], denom[:, idx], draws))
-            reps = crossed_ratio(numer[:, idx], denom[:, idx], draws, chunk)
+            top = scenario_sums(numer[:, idx], draws.scenario_counts, chunk, dtype)  # (K, S, B)
+            bottom = scenario_sums(denom[:, idx], draws.scenario_counts, chunk, dtype)
+            if wants_fixed:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    reps = top / bottom
+                for k, r in enumerate(idx):
+                    bounds = percentile_bounds(per_run[:, r], reps[:, k], confidence)
+                    frames.append(
+                        _rows(estimand, setting_ids, "fixed_run", bounds.estimate, bounds.lo, bounds.hi,
+                              train_size=size, run_id=axes.run_ids[r], replicates=b, seed=seed)
+                    )  # fmt: skip
+            if method not in methods:
+                continue
+            tops.append(seed_reduce(top, draws.seed_counts))
+            bottoms.append(seed_reduce(bottom, draws.seed_counts))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                reps = tops[-1] / bottoms[-1]
             bounds = percentile_bounds(_ratio(numer[:, idx], denom[:, idx], (1, 2)), reps, confidence)
             frames.append(
                 _rows(estimand, setting_ids, method, bounds.estimate, bounds.lo, bounds.hi,
                       train_size=size, replicates=b, seed=seed)
             )  # fmt: skip
-        if pooled:
-            reps = pooled_crossed_ratio(parts, chunk)
+        if pooled and method in methods:  # sizes held fixed: pooled sums of the per-size resamples
+            with np.errstate(invalid="ignore", divide="ignore"):
+                reps = np.sum(tops, axis=0) / np.sum(bottoms, axis=0)
             bounds = percentile_bounds(_ratio(numer, denom, (1, 2)), reps, confidence)
             frames.append(
-                _rows(estimand, setting_ids, method, bounds.estimate, bounds.lo, bounds.hi, replicates=b, seed=seed)
+                _rows(
+                    estimand,
+                    setting_ids,
+                    method,
+                    bounds.estimate,
+                    bounds.lo,
+                    bounds.hi,
+                    replicates=b,
+                    seed=seed,
+                )
             )
     if "seed_t" in methods:
         for size in axes.train_sizes:

@@ -27,7 +27,9 @@ def _counts(cells: StudyCells, runs: np.ndarray) -> dict[str, np.ndarray]:
     for stage in STAGES:
         out[f"n_{stage}"] = sub(getattr(cells, f"n_{stage}"))
     out["n_scenario_runs"] = cells.present[:, runs].sum(axis=(1, 2)).astype(np.float64)
-    out["n_zero_regret_diff"] = (cells.present[:, runs] & (cells.regret_diff[:, runs] == 0.0)).sum(axis=(1, 2))
+    out["n_zero_regret_diff"] = (cells.present[:, runs] & (cells.regret_diff[:, runs] == 0.0)).sum(
+        axis=(1, 2)
+    )
     out["n_overlap_avoided"] = sub(cells.n_overlap_avoided)
     out["n_overlap_caused"] = sub(cells.n_overlap_caused)
     return out
@@ -41,14 +43,20 @@ def funnel_table(cells: StudyCells, effect_intervals: pl.DataFrame) -> pl.DataFr
     """
     axes = cells.axes
     crossed = effect_intervals.filter(
-        (pl.col("estimand") == "selection_change_rate") & (pl.col("method") == "crossed") & pl.col("run_id").is_null()
-    ).select("setting_id", "train_size", pl.col("lo").alias("selection_lo"), pl.col("hi").alias("selection_hi"))
+        (pl.col("estimand") == "selection_change_rate")
+        & (pl.col("method") == "crossed")
+        & pl.col("run_id").is_null()
+    ).select(
+        "setting_id", "train_size", pl.col("lo").alias("selection_lo"), pl.col("hi").alias("selection_hi")
+    )
     groups: list[tuple[int | None, np.ndarray]] = [(None, np.arange(len(axes.run_ids)))]
     groups += [(size, axes.runs_of_size(size)) for size in axes.train_sizes]
     frames = []
     for size, runs in groups:
         counts = _counts(cells, runs)
-        frame = pl.DataFrame({"setting_id": list(axes.setting_ids), "train_size": [size] * len(axes.setting_ids)})
+        frame = pl.DataFrame(
+            {"setting_id": list(axes.setting_ids), "train_size": [size] * len(axes.setting_ids)}
+        )
         frame = frame.with_columns(pl.col("train_size").cast(pl.Int32))
         routes = counts["n_routes"]
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -44,8 +44,11 @@ def percentile_bounds(
     _check_confidence(confidence)
     replicates = np.asarray(replicates, dtype=np.float64)
     alpha = (1.0 - confidence) / 2.0
-    with np.errstate(invalid="ignore"):
-        lo, hi = np.nanquantile(replicates, [alpha, 1.0 - alpha], axis=-1, method="linear")
+    if np.isnan(replicates).any():  # nanquantile loops over rows; use it only when needed
+        with np.errstate(invalid="ignore"):
+            lo, hi = np.nanquantile(replicates, [alpha, 1.0 - alpha], axis=-1, method="linear")
+    else:
+        lo, hi = np.quantile(replicates, [alpha, 1.0 - alpha], axis=-1, method="linear")
     return Bounds(np.asarray(estimate, dtype=np.float64), lo, hi)
 
 

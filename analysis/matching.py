@@ -1,9 +1,9 @@
 """Approximate concentration matching at tau = 1 and the algebraic path it defines.
 
 Selection (no recorded outcome enters it): for each run, the joint arm's temperature tau* on the
-matching grid whose run-mean N_eff is nearest the control's run-mean N_eff at tau = 1 (ties: the
-smaller tau). The matching grid is every lambda = 1 setting (kind 'grid' or 'matching') at the base footprint and
-horizon whose tau is in MATCHING_TAUS_M; the joint arm does not depend on lambda, so those settings
+matching grid whose run-mean N_eff is nearest the control's run-mean N_eff at tau = 1 (ties: the smaller
+tau). The matching grid is every lambda = 1 setting (kind 'grid' or 'matching') at the base footprint
+and horizon whose tau is in MATCHING_TAUS_M; the joint arm does not depend on lambda, so those settings
 give the joint arm at every matching tau.
 
 Path (per scenario, then crossed over seeds and scenarios with each run's tau* held fixed):
@@ -72,7 +72,7 @@ def _base(settings: pl.DataFrame) -> pl.DataFrame:
 
 
 def matching_grid(axes: Axes) -> pl.DataFrame:
-    """The matching-grid settings present in the warehouse (columns t, setting_id, tau_m, ...), ascending tau."""
+    """Matching-grid settings in the warehouse (columns t, setting_id, tau_m, ...), ascending tau."""
     base = _base(axes.settings)
     grid = base.filter(pl.col("tau_m").round(6).is_in([round(t, 6) for t in MATCHING_TAUS_M]))
     if grid.filter(pl.col("kind") == "matching").height == 0:

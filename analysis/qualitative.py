@@ -32,7 +32,9 @@ class DecisionChange:
     candidates: pl.DataFrame  # two rows: the joint and the control selections
 
 
-def pick_decision_change(con: duckdb.DuckDBPyConnection, setting_id: str = QUALITATIVE_SETTING_ID) -> DecisionChange | None:
+def pick_decision_change(
+    con: duckdb.DuckDBPyConnection, setting_id: str = QUALITATIVE_SETTING_ID
+) -> DecisionChange | None:
     """Apply the rule; None when the setting has no offline selection change off fallback."""
     pick = query(con, "analysis_qualitative_pick", {"setting_id": setting_id})
     if pick.height == 0:
@@ -43,16 +45,22 @@ def pick_decision_change(con: duckdb.DuckDBPyConnection, setting_id: str = QUALI
         "analysis_candidate_costs",
         {"setting_id": setting_id, "run_id": run_id, "scenario_id": scenario_id, "route_id": route_id},
     )
-    shown = costs.filter(pl.col("selected_joint") | pl.col("selected_control")).sort("accel_target_mps2", descending=True)
+    shown = costs.filter(pl.col("selected_joint") | pl.col("selected_control")).sort(
+        "accel_target_mps2", descending=True
+    )
     if shown.height != 2:
-        raise ValueError(f"decision change {run_id}/{scenario_id}/{route_id} should show two candidates, got {shown.height}")
+        raise ValueError(
+            f"decision change {run_id}/{scenario_id}/{route_id} should show two candidates,"
+            f" got {shown.height}"
+        )
     return DecisionChange(run_id, scenario_id, route_id, setting_id, shown)
 
 
 def qualitative_table(change: DecisionChange | None) -> pl.DataFrame:
     """The paper's columns; empty when there is no decision change."""
     columns = ["run_id", "scenario_id", "route_id", "candidate_id", "accel_target_mps2", "progress_m",
-               "cost_joint", "cost_control", "recorded_cost", "selected_joint", "selected_control"]  # fmt: skip
+               "cost_joint", "cost_control", "recorded_cost",
+               "selected_joint", "selected_control"]  # fmt: skip
     if change is None:
         return pl.DataFrame(schema={c: pl.String for c in columns})
     return change.candidates.with_columns(

@@ -31,7 +31,17 @@ def forecast_sanity_table(con: duckdb.DuckDBPyConnection) -> pl.DataFrame:
             pl.col("forecast").replace_strict(FORECAST_LABELS, default=pl.col("forecast")).alias("label"),
         )
         .sort("train_size", "forecast")
-        .select("train_size", "forecast", "label", "n_runs", "top1_ade_m", "min_ade_m", "miss_pct", "diversity_m", "separated_modes")
+        .select(
+            "train_size",
+            "forecast",
+            "label",
+            "n_runs",
+            "top1_ade_m",
+            "min_ade_m",
+            "miss_pct",
+            "diversity_m",
+            "separated_modes",
+        )
     )
 
 

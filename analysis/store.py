@@ -21,7 +21,7 @@ def check_unique_keys(rows: pl.DataFrame) -> None:
     duplicated = rows.select(KEY).is_duplicated()
     if duplicated.any():
         example = rows.filter(duplicated).row(0, named=True)
-        raise ValueError(f"interval rows repeat a key, e.g. {({k: example[k] for k in KEY})}")
+        raise ValueError(f"interval rows repeat a key, e.g. { ({k: example[k] for k in KEY}) }")
 
 
 def replace_intervals(con: duckdb.DuckDBPyConnection, rows: pl.DataFrame) -> int:

@@ -35,7 +35,9 @@ def sweep_settings(settings: pl.DataFrame, sweep: str) -> pl.DataFrame:
 
 def _wide(rows: pl.DataFrame, estimand: str, prefix: str) -> pl.DataFrame:
     sub = rows.filter(
-        (pl.col("estimand") == estimand) & pl.col("run_id").is_null() & pl.col("method").is_in(["crossed", "seed_t"])
+        (pl.col("estimand") == estimand)
+        & pl.col("run_id").is_null()
+        & pl.col("method").is_in(["crossed", "seed_t"])
     )
     wide = sub.pivot(on="method", index=["setting_id", "train_size"], values=["estimate", "lo", "hi"])
     for column in ("estimate_seed_t", "lo_seed_t", "hi_seed_t"):
@@ -54,13 +56,14 @@ def _wide(rows: pl.DataFrame, estimand: str, prefix: str) -> pl.DataFrame:
 
 def sweep_table(settings: pl.DataFrame, rows: pl.DataFrame, sweep: str) -> pl.DataFrame:
     """One sweep's rows: selection-change rate and regret contrast with crossed and seed-t intervals."""
-    chosen = sweep_settings(settings, sweep).select("setting_id", "tau_m", "coupling_lambda", "footprint_scale", "horizon_s")
+    chosen = sweep_settings(settings, sweep).select(
+        "setting_id", "tau_m", "coupling_lambda", "footprint_scale", "horizon_s"
+    )
     rate = _wide(rows, "selection_change_rate", "selection_change_rate")
     regret = _wide(rows, "regret_diff", "regret_diff")
     table = rate.join(regret, on=["setting_id", "train_size"], how="full", coalesce=True, nulls_equal=True)
-    return (
-        chosen.join(table, on="setting_id")
-        .sort("tau_m", "coupling_lambda", "footprint_scale", "horizon_s", "train_size", nulls_last=False)
+    return chosen.join(table, on="setting_id").sort(
+        "tau_m", "coupling_lambda", "footprint_scale", "horizon_s", "train_size", nulls_last=False
     )
 
 

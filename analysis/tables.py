@@ -33,27 +33,35 @@ REPORTED_SETTING_IDS = {4.0: "tau4-lam1-fp1-h6", 1.0: "tau1-lam1-fp1-h6"}
 CAPTIONS = {
     "aggregate": "Results at the two reported conditioning settings: route-weighted selection change, "
     "mean regret difference (control minus joint) with crossed, stratified and seed-t 95% intervals.",
-    "run_effects": "Run-level regret effects (control minus joint) with fixed-run scenario-bootstrap 95% intervals.",
-    "sensitivities": "Footprint, outcome-horizon and temperature sensitivities: regret difference with seed-t "
+    "run_effects": "Run-level regret effects (control minus joint) with fixed-run scenario-bootstrap "
+    "95% intervals.",
+    "sensitivities": "Footprint, outcome-horizon and temperature sensitivities: regret difference "
+    "with seed-t "
     "and crossed 95% intervals (footprint and horizon rows at tau = 1).",
     "lambda_tau": "Pairing-strength x temperature sweep: selection-change rate and regret difference.",
     "matching_selection": "Per-run joint temperature matching the control's mean N_eff at tau = 1.",
     "matching_path": "Algebraic path at tau = 1 with crossed seed/scenario 95% intervals.",
     "forecast_sanity": "Forecast sanity check: six-seed means of scenario-averaged actor-level metrics.",
     "funnel": "Decision funnel per setting, pooled and per training size.",
-    "concentration": "Candidate-conditioned concentration: mean N_eff, KL and TV (crossed means, run ranges).",
-    "qualitative": "Candidate costs for one decision change (rule: tau = 1, no fallback, largest regret gap).",
+    "concentration": "Candidate-conditioned concentration: mean N_eff, KL and TV "
+    "(crossed means, run ranges).",
+    "qualitative": "Candidate costs for one decision change "
+    "(rule: tau = 1, no fallback, largest regret gap).",
 }
 
 
 def aggregate_table(rows: pl.DataFrame) -> pl.DataFrame:
-    """tau in (4, 1) x training size: selection change, regret delta and its intervals."""
+    """Tau in (4, 1) x training size: selection change, regret delta and its intervals."""
     frames = []
     for tau, setting_id in REPORTED_SETTING_IDS.items():
-        sub = rows.filter((pl.col("setting_id") == setting_id) & pl.col("run_id").is_null() & pl.col("train_size").is_not_null())
-        rate = sub.filter((pl.col("estimand") == "selection_change_rate") & (pl.col("method") == "crossed")).select(
-            "train_size", pl.col("estimate").alias("selection_change_rate")
+        sub = rows.filter(
+            (pl.col("setting_id") == setting_id)
+            & pl.col("run_id").is_null()
+            & pl.col("train_size").is_not_null()
         )
+        rate = sub.filter(
+            (pl.col("estimand") == "selection_change_rate") & (pl.col("method") == "crossed")
+        ).select("train_size", pl.col("estimate").alias("selection_change_rate"))
         regret = sub.filter(pl.col("estimand") == "regret_diff").pivot(
             on="method", index="train_size", values=["estimate", "lo", "hi"]
         )
@@ -80,7 +88,9 @@ def run_effects_table(rows: pl.DataFrame, run_order: tuple[str, ...]) -> pl.Data
     for tau, setting_id in REPORTED_SETTING_IDS.items():
         tag = f"tau{tau:g}"
         sub = rows.filter(
-            (pl.col("estimand") == "regret_diff") & (pl.col("method") == "fixed_run") & (pl.col("setting_id") == setting_id)
+            (pl.col("estimand") == "regret_diff")
+            & (pl.col("method") == "fixed_run")
+            & (pl.col("setting_id") == setting_id)
         ).select(
             "run_id",
             *([] if "train_size" in out.columns else ["train_size"]),
@@ -95,7 +105,10 @@ def run_effects_table(rows: pl.DataFrame, run_order: tuple[str, ...]) -> pl.Data
 def sensitivities_table(settings: pl.DataFrame, rows: pl.DataFrame) -> pl.DataFrame:
     """Footprint, horizon and tau sweeps stacked with a `sweep` label."""
     return pl.concat(
-        [sweep_table(settings, rows, s).with_columns(pl.lit(s).alias("sweep")) for s in ("footprint", "horizon", "tau")],
+        [
+            sweep_table(settings, rows, s).with_columns(pl.lit(s).alias("sweep"))
+            for s in ("footprint", "horizon", "tau")
+        ],
         how="diagonal",
     ).select("sweep", pl.exclude("sweep"))
 

@@ -70,7 +70,9 @@ def synthetic_inputs(rng: np.random.Generator) -> tuple[StudyCells, Concentratio
     )  # fmt: skip
     taus = settings["tau_m"].to_numpy()[:, None, None]
     neff_joint = 1.0 + 4.0 * (1 - np.exp(-taus / 3.0)) + 0.1 * rng.random(shape)
-    conc = ConcentrationCells(axes, present, neff_joint, neff_joint + 2.0, rng.random(shape), rng.random(shape))
+    conc = ConcentrationCells(
+        axes, present, neff_joint, neff_joint + 2.0, rng.random(shape), rng.random(shape)
+    )
     return cells, conc
 
 
@@ -134,7 +136,8 @@ def main() -> None:
 
     start = time.perf_counter()
     n_rows = all_tables(cells, conc, args.replicates)
-    print(f"every table, all settings, vectorized: {time.perf_counter() - start:.2f} s ({n_rows} interval rows)")
+    all_time = time.perf_counter() - start
+    print(f"every table, all settings, vectorized: {all_time:.2f} s ({n_rows} interval rows)")
 
     start = time.perf_counter()
     one_setting_vectorized(cells, args.replicates, t)
@@ -146,6 +149,15 @@ def main() -> None:
     loop = (time.perf_counter() - start) * args.replicates / args.loop_replicates
     print(f"one setting, replicate loop: {loop:.2f} s (timed at B = {args.loop_replicates}, scaled)")
     print(f"speed-up, one setting: {loop / vec:.0f}x")
+    # The all-table work in one-setting units: regret and selection change with all four methods at
+    # every setting, four concentration estimands without the stratified pass (2/3 of the work), and
+    # the three matching components at one setting.
+    n_settings = cells.axes.settings.height
+    units = 2 * n_settings + 4 * n_settings * 2 / 3 + 3
+    print(
+        f"projected replicate loop, every table: {loop * units:.0f} s ({units:.0f} one-setting units);"
+        f" speed-up {loop * units / all_time:.0f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -12,10 +12,14 @@ from collections import Counter
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 from ingest.av2_reader import load_scenario
 from ingest.errors import ScenarioError
 from ingest.scenario import ActorType, Scenario
 from ingest.strata import Stratum, classify_stratum
+from planner.candidates import generate_candidates
+from planner.config import PlannerConfig
 
 
 def is_scenario_dir(path: Path) -> bool:
@@ -23,15 +27,23 @@ def is_scenario_dir(path: Path) -> bool:
     return path.is_dir() and any(path.glob("scenario_*.parquet"))
 
 
-def scenario_record(scenario: Scenario) -> dict[str, Any]:
-    """The inspect record of one loaded scenario (the `--json` object)."""
+def scenario_record(scenario: Scenario, planner_config: PlannerConfig | None = None) -> dict[str, Any]:
+    """The inspect record of one loaded scenario (the `--json` object).
+
+    `n_candidates` per route counts the planner's feasible candidates (default planner settings).
+    """
     types = Counter(ActorType(int(t)).name.lower() for t in scenario.actor_type[1:])
+    candidates = generate_candidates(scenario, planner_config or PlannerConfig())
+    per_route = np.bincount(candidates.route_index, minlength=len(scenario.routes))
     return {
         "scenario_id": scenario.scenario_id,
         "city": scenario.city,
         "n_actors": scenario.n_traffic,
         "actor_types": {t.name.lower(): types.get(t.name.lower(), 0) for t in ActorType},
-        "routes": [{"route_id": r.route_id, "length_m": round(r.length_m, 2)} for r in scenario.routes],
+        "routes": [
+            {"route_id": r.route_id, "length_m": round(r.length_m, 2), "n_candidates": int(n)}
+            for r, n in zip(scenario.routes, per_route, strict=True)
+        ],
         "stratum": classify_stratum(scenario).value,
         "future_availability": round(scenario.future_availability, 4),
     }
@@ -67,7 +79,9 @@ def _detail_lines(record: dict[str, Any]) -> list[str]:
         f"  future availability: {record['future_availability']:.3f}",
         f"  routes: {len(record['routes'])}",
     ]
-    lines += [f"    {r['route_id']}  {r['length_m']:.2f} m" for r in record["routes"]]
+    lines += [
+        f"    {r['route_id']}  {r['length_m']:.2f} m  {r['n_candidates']} candidates" for r in record["routes"]
+    ]
     return lines
 
 

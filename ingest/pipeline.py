@@ -165,7 +165,7 @@ def _write_failures(con, run: str | None, result: ShardResult) -> int:
     from warehouse.writers import record_failure
 
     for scenario_id, stage, reason in result.failures:
-        record_failure(con, run or "", scenario_id, stage, reason)
+        record_failure(con, run or "*", scenario_id, stage, reason)
     return len(result.failures)
 
 

@@ -16,8 +16,8 @@ MODEL_KINDS = ("joint", "marginal")
 class TrainConfig:
     """AdamW protocol of the paper plus the architecture sizes that give its parameter counts.
 
-    `train_sizes`, `seeds` and `validation_size` describe which runs a config asks for (the paper:
-    nested 1,000 / 5,000 training scenes, six seeds, a fixed 200-scene validation set).
+    Which runs exist (training sizes, seeds, the 200-scene validation split) is the study config's
+    business (`[splits]`, `[runs]`), not this table's.
     """
 
     learning_rate: float = 3e-4
@@ -38,9 +38,6 @@ class TrainConfig:
     residual_scale_m: float = 5.0  # learned modes are constant velocity plus this scale times the head
     soft_target_temperature_m: float = 1.0
     num_threads: int = 1
-    train_sizes: tuple[int, ...] = (1000, 5000)
-    seeds: tuple[int, ...] = (17, 29, 43, 47, 53, 59)
-    validation_size: int = 200
 
     def __post_init__(self) -> None:
         positive = (
@@ -60,7 +57,6 @@ class TrainConfig:
             "residual_scale_m",
             "soft_target_temperature_m",
             "num_threads",
-            "validation_size",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -74,26 +70,19 @@ class TrainConfig:
             )
         if self.map_points_per_polyline < 2:
             raise ValueError("train config: map_points_per_polyline must be >= 2")
-        for name in ("train_sizes", "seeds"):
-            values = getattr(self, name)
-            if not isinstance(values, tuple) or not values:
-                raise ValueError(f"train config: {name} must be a non-empty tuple, got {values!r}")
-        if any(size <= 0 for size in self.train_sizes):
-            raise ValueError(f"train config: train_sizes must be > 0, got {self.train_sizes}")
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> TrainConfig:
-        """Build from a parsed `[train]` table; lists become tuples, unknown keys raise ValueError."""
+        """Build from a parsed `[train]` table; unknown keys raise ValueError naming them."""
         known = {f.name for f in fields(cls)}
         for key in values:
             if key not in known:
                 raise ValueError(f"unknown [train] key {key!r}; known keys: {sorted(known)}")
-        cleaned = {key: tuple(v) if isinstance(v, list) else v for key, v in values.items()}
-        return cls(**cleaned)
+        return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-Python form (tuples as lists) for checkpoints and `config_json`."""
-        return {key: list(v) if isinstance(v, tuple) else v for key, v in asdict(self).items()}
+        """Plain-Python form for checkpoints and `config_json`."""
+        return asdict(self)
 
 
 def check_model_kind(model_kind: str) -> str:

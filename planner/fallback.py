@@ -33,8 +33,9 @@ def expected_collision(overlap_ever: npt.ArrayLike, traffic_probs: npt.ArrayLike
     o = np.asarray(overlap_ever, dtype=np.float64)
     probs = np.asarray(traffic_probs, dtype=np.float64)
     _check_probs(probs, o.shape[-2], o.shape[-1])
-    hit = (o * probs).sum(axis=-1)  # (..., A) probability actor a overlaps
-    return 1.0 - np.prod(1.0 - hit, axis=-1)
+    # Probabilities summing to 1 within rounding can give 1 + 1e-16; a probability stays in [0, 1].
+    hit = np.clip((o * probs).sum(axis=-1), 0.0, 1.0)  # (..., A) probability actor a overlaps
+    return np.clip(1.0 - np.prod(1.0 - hit, axis=-1), 0.0, 1.0)
 
 
 def expected_clearance_term(

@@ -47,5 +47,7 @@ def tiny_warehouse(tmp_path_factory):
     }  # fmt: skip
     chosen = [s for s in study_settings() if s.setting_id in keep]
     path = tmp_path_factory.mktemp("wh") / "results.duckdb"
-    build_synthetic_warehouse(path, n_runs_per_size=2, train_sizes=(1000, 5000), n_scenarios=10, settings=chosen, seed=3)
+    build_synthetic_warehouse(
+        path, n_runs_per_size=2, train_sizes=(1000, 5000), n_scenarios=10, settings=chosen, seed=3
+    )
     return path

@@ -77,10 +77,10 @@ def test_crossed_statistic_equals_direct_mean_over_resampled_cells():
     rng = np.random.default_rng(11)
     x = rng.normal(size=(3, 5))
     draws = draw_crossed(rng, 3, 5, 200)
-    vectorized = crossed_ratio(x[None], np.ones((1, 3, 5)), draws)[0]
+    vectorized = crossed_ratio(x[None], np.ones((1, 3, 5)), draws, dtype=np.float64)[0]
     for b in range(draws.n_replicates):  # the plain loop, with the same draws expanded to indices
-        seeds = np.repeat(np.arange(3), draws.seed_counts[b])
-        scens = np.repeat(np.arange(5), draws.scenario_counts[b])
+        seeds = np.repeat(np.arange(3), draws.seed_counts[b].astype(int))
+        scens = np.repeat(np.arange(5), draws.scenario_counts[b].astype(int))
         direct = x[np.ix_(seeds, scens)].mean()
         assert vectorized[b] == pytest.approx(direct, abs=1e-12)
 
@@ -92,7 +92,7 @@ def test_pooled_ratio_equals_loop_over_sizes():
         numer = rng.integers(0, 3, size=(1, n_seed, 4)).astype(float)
         denom = numer + rng.integers(1, 3, size=(1, n_seed, 4))
         parts.append((numer, denom, draw_crossed(rng, n_seed, 4, 50)))
-    pooled = pooled_crossed_ratio(parts)[0]
+    pooled = pooled_crossed_ratio(parts, dtype=np.float64)[0]
     for b in range(50):
         top = sum(d.seed_counts[b] @ n[0] @ d.scenario_counts[b] for n, _, d in parts)
         bottom = sum(d.seed_counts[b] @ dn[0] @ d.scenario_counts[b] for _, dn, d in parts)
@@ -104,8 +104,18 @@ def test_chunk_size_does_not_change_replicates(chunk):
     rng = np.random.default_rng(2)
     x = rng.normal(size=(4, 3, 9))
     draws = draw_crossed(rng, 3, 9, 300)
-    reference = crossed_ratio(x, np.ones_like(x), draws, chunk=300)
-    np.testing.assert_allclose(crossed_ratio(x, np.ones_like(x), draws, chunk=chunk), reference, rtol=0, atol=1e-12)
+    reference = crossed_ratio(x, np.ones_like(x), draws, chunk=300, dtype=np.float64)
+    chunked = crossed_ratio(x, np.ones_like(x), draws, chunk=chunk, dtype=np.float64)
+    np.testing.assert_allclose(chunked, reference, rtol=0, atol=1e-12)
+
+
+def test_float32_products_agree_with_float64_within_tolerance():
+    rng = np.random.default_rng(8)
+    x = rng.exponential(3.0, size=(5, 6, 1400)) * rng.binomial(1, 0.15, size=(5, 6, 1400))
+    draws = draw_crossed(rng, 6, 1400, 500)
+    single = crossed_ratio(x, np.ones_like(x), draws)  # the default float32 products
+    double = crossed_ratio(x, np.ones_like(x), draws, dtype=np.float64)
+    np.testing.assert_allclose(single, double, rtol=1e-5, atol=1e-7)
 
 
 def test_weighted_sums_dedupes_identical_rows_without_changing_results():
@@ -113,7 +123,7 @@ def test_weighted_sums_dedupes_identical_rows_without_changing_results():
     row = rng.normal(size=6)
     values = np.stack([row, rng.normal(size=6), row])
     counts = draw_counts(rng, 6, 20)
-    out = weighted_sums(values, counts)
+    out = weighted_sums(values, counts, dtype=np.float64)
     np.testing.assert_allclose(out, values @ counts.T.astype(float), atol=1e-12)
 
 
@@ -132,6 +142,6 @@ def test_draw_crossed_rejects_mismatched_strata():
 
 
 def test_crossed_sums_reject_shape_mismatch():
-    draws = CrossedDraws(np.ones((2, 3), np.uint16), np.ones((2, 4), np.uint16))
+    draws = CrossedDraws(np.ones((2, 3), np.float32), np.ones((2, 4), np.float32))
     with pytest.raises(ValueError, match="do not match"):
         crossed_ratio(np.ones((1, 2, 4)), np.ones((1, 2, 4)), draws)

@@ -22,11 +22,23 @@ def test_rows_hold_every_method_level_with_the_right_estimates():
     k = len(axes.setting_ids)
     per_method = dict(rows.group_by("method").len().iter_rows())
     assert per_method == {"fixed_run": k * 6, "crossed": k * 3, "stratified": k * 3, "seed_t": k * 2}
-    run = rows.filter((rows["method"] == "fixed_run") & (rows["run_id"] == "n1000-s1") & (rows["setting_id"] == axes.setting_ids[0]))
+    run = rows.filter(
+        (rows["method"] == "fixed_run")
+        & (rows["run_id"] == "n1000-s1")
+        & (rows["setting_id"] == axes.setting_ids[0])
+    )
     assert run["estimate"][0] == pytest.approx(x[0, 1].mean())
-    crossed = rows.filter((rows["method"] == "crossed") & (rows["train_size"] == 5000) & (rows["setting_id"] == axes.setting_ids[2]))
+    crossed = rows.filter(
+        (rows["method"] == "crossed")
+        & (rows["train_size"] == 5000)
+        & (rows["setting_id"] == axes.setting_ids[2])
+    )
     assert crossed["estimate"][0] == pytest.approx(x[2, 3:].mean())
-    seed_t = rows.filter((rows["method"] == "seed_t") & (rows["train_size"] == 1000) & (rows["setting_id"] == axes.setting_ids[0]))
+    seed_t = rows.filter(
+        (rows["method"] == "seed_t")
+        & (rows["train_size"] == 1000)
+        & (rows["setting_id"] == axes.setting_ids[0])
+    )
     expected = seed_t_bounds(x[0, :3].mean(axis=1))
     assert (seed_t["lo"][0], seed_t["hi"][0]) == pytest.approx((expected.lo, expected.hi))
     assert (rows["lo"] <= rows["estimate"]).all() and (rows["estimate"] <= rows["hi"]).all()
@@ -51,7 +63,9 @@ def test_missing_cells_are_excluded_from_means():
     x = np.ones(shape)
     present = np.ones(shape)
     x[0, 0, 0], present[0, 0, 0] = 0.0, 0.0  # a failed scenario in run 0 carries no value
-    rows = ratio_intervals("m", x, present, axes.setting_ids[:1], axes, draw_resamples(axes, 50), methods=("fixed_run",))
+    rows = ratio_intervals(
+        "m", x, present, axes.setting_ids[:1], axes, draw_resamples(axes, 50), methods=("fixed_run",)
+    )
     assert np.allclose(rows["estimate"].to_numpy(), 1.0)
 
 
@@ -62,4 +76,6 @@ def test_same_seed_gives_identical_rows_and_unknown_method_is_refused():
     b = ratio_intervals("m", x, np.ones_like(x), axes.setting_ids[:2], axes, draw_resamples(axes, 80, 5))
     assert a.equals(b)
     with pytest.raises(ValueError, match="unknown interval methods"):
-        ratio_intervals("m", x, np.ones_like(x), axes.setting_ids[:2], axes, draw_resamples(axes, 8), methods=("bca",))
+        ratio_intervals(
+            "m", x, np.ones_like(x), axes.setting_ids[:2], axes, draw_resamples(axes, 8), methods=("bca",)
+        )

@@ -28,7 +28,7 @@ def test_percentile_matches_scipy_bootstrap_percentile_on_the_fixed_run_case():
     x = np.random.default_rng(0).normal(size=25)
     n_resamples = 999
     ours_counts = draw_counts(np.random.default_rng(123), x.size, n_resamples)
-    reps = fixed_run_ratio(x[None], np.ones((1, x.size)), ours_counts)[0]
+    reps = fixed_run_ratio(x[None], np.ones((1, x.size)), ours_counts, dtype=np.float64)[0]
     ours = percentile_bounds(np.array([x.mean()]), reps[None])
     theirs = stats.bootstrap(
         (x,), np.mean, n_resamples=n_resamples, method="percentile", rng=np.random.default_rng(123)

@@ -22,7 +22,9 @@ def _cells(seed: int):
     present = np.ones(shape, dtype=bool)
     taus = np.array(axes.settings["tau_m"].to_list())[:, None, None]
     neff_joint = 1.0 + 4.0 * (1 - np.exp(-taus / 2.0)) + 0.05 * rng.normal(size=shape)
-    conc = ConcentrationCells(axes, present, neff_joint, neff_joint + 1.0, rng.random(shape), rng.random(shape))
+    conc = ConcentrationCells(
+        axes, present, neff_joint, neff_joint + 1.0, rng.random(shape), rng.random(shape)
+    )
     zeros = np.zeros(shape)
     rj, rc = rng.normal(size=shape), rng.normal(size=shape)
     study = StudyCells(axes, present, rj, rc, rc - rj, *([zeros] * 9))

@@ -40,14 +40,17 @@ def test_rebuild_gives_identical_numbers_and_one_row_per_key(built, tmp_path):
         for column in frame.columns:
             a, b = frame[column], other[column]
             if a.dtype.is_float():  # SQL averages may differ in the last bits under parallel execution
-                np.testing.assert_allclose(a.to_numpy(), b.to_numpy(), rtol=0, atol=1e-12, err_msg=f"{name}.{column}")
+                np.testing.assert_allclose(
+                    a.to_numpy(), b.to_numpy(), rtol=0, atol=1e-12, err_msg=f"{name}.{column}"
+                )
             else:
                 assert a.equals(b), f"{name}.{column} changed on rebuild"
     con = duckdb.connect(str(db), read_only=True)
     try:
         n_rows = con.sql("select count(*) from intervals").fetchall()[0][0]
         n_keys = con.sql(
-            "select count(*) from (select distinct estimand, setting_id, train_size, run_id, method from intervals)"
+            "select count(*) from"
+            " (select distinct estimand, setting_id, train_size, run_id, method from intervals)"
         ).fetchall()[0][0]
     finally:
         con.close()
@@ -67,14 +70,18 @@ def test_cells_agree_with_the_scenario_effects_view_and_funnel_identity_holds(ti
     j = [ax.scenario_ids.index(x) for x in view["scenario_id"]]
     np.testing.assert_allclose(cells.regret_diff[t, r, j], view["regret_diff"].to_numpy(), atol=1e-12)
     funnel = built[2]["funnel"]
-    assert (funnel["n_preselection_changed"] - funnel["n_fallback_removed"] == funnel["n_selection_changed"]).all()
+    assert (
+        funnel["n_preselection_changed"] - funnel["n_fallback_removed"] == funnel["n_selection_changed"]
+    ).all()
 
 
 def test_matching_selection_ignores_recorded_outcomes(tiny_warehouse, tmp_path):
     copy = tmp_path / "perturbed.duckdb"
     shutil.copy(tiny_warehouse, copy)
     con = duckdb.connect(str(copy))
-    con.execute("update recorded_outcomes set regret = regret * 3 + 1, cost = cost + 5, overlap = not overlap")
+    con.execute(
+        "update recorded_outcomes set regret = regret * 3 + 1, cost = cost + 5, overlap = not overlap"
+    )
     con.close()
     selections = []
     for path in (tiny_warehouse, copy):
@@ -114,7 +121,12 @@ def test_qualitative_costs_match_the_planner_selection_costs(tiny_warehouse, bui
 
 def test_forecast_sanity_has_one_row_per_size_and_forecast(built):
     sanity = built[2]["forecast_sanity"]
-    assert sanity.select("train_size", "forecast").rows() == [(1000, "joint"), (1000, "marginal"), (5000, "joint"), (5000, "marginal")]
+    assert sanity.select("train_size", "forecast").rows() == [
+        (1000, "joint"),
+        (1000, "marginal"),
+        (5000, "joint"),
+        (5000, "marginal"),
+    ]
     assert (sanity["n_runs"] == 2).all()
 
 

@@ -9,6 +9,8 @@ from pathlib import Path
 
 from ingest.inspect import inspect_records, run_inspect
 from ingest.strata import Stratum
+from planner.candidates import generate_candidates
+from planner.config import PlannerConfig
 
 JSON_KEYS = {"scenario_id", "city", "n_actors", "actor_types", "routes", "stratum", "future_availability"}
 
@@ -34,7 +36,11 @@ def test_single_scenario_json(real_scenario_dir: Path, real_scenario) -> None:
     assert set(record) == JSON_KEYS
     assert record["n_actors"] == real_scenario.n_traffic == sum(record["actor_types"].values())
     assert [r["route_id"] for r in record["routes"]] == [r.route_id for r in real_scenario.routes]
-    assert set(record["routes"][0]) == {"route_id", "length_m"}
+    assert set(record["routes"][0]) == {"route_id", "length_m", "n_candidates"}
+    candidates = generate_candidates(real_scenario, PlannerConfig())
+    per_route = [int((candidates.route_index == k).sum()) for k in range(len(real_scenario.routes))]
+    assert [r["n_candidates"] for r in record["routes"]] == per_route
+    assert sum(per_route) == len(candidates.candidate_ids) > 0
     assert Stratum(record["stratum"]) is Stratum.CONVERGING_INTERSECTION_MULTI_ROUTE
     assert abs(record["future_availability"] - real_scenario.future_availability) < 1e-3
 

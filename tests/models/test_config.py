@@ -14,16 +14,14 @@ def test_defaults_are_the_papers_protocol():
     config = TrainConfig()
     assert (config.learning_rate, config.batch_size, config.max_epochs) == (3e-4, 8, 50)
     assert (config.d_model, config.n_heads, config.n_layers) == (64, 4, 2)
-    assert config.seeds == (17, 29, 43, 47, 53, 59)
-    assert config.train_sizes == (1000, 5000)
-    assert config.validation_size == 200
+    assert config.soft_target_temperature_m == 1.0 and config.num_threads == 1
 
 
 @pytest.mark.parametrize("name", ["paper.toml", "demo.toml"])
 def test_shipped_configs_load(name):
     with open(CONFIGS / name, "rb") as handle:
         config = TrainConfig.from_dict(tomllib.load(handle)["train"])
-    assert isinstance(config.seeds, tuple)
+    assert config.batch_size == 8
 
 
 def test_paper_toml_equals_the_defaults():
@@ -44,8 +42,8 @@ def test_unknown_key_is_named():
 
 @pytest.mark.parametrize(
     "values",
-    [{"batch_size": 0}, {"learning_rate": -1.0}, {"d_model": 66}, {"seeds": []}, {"weight_decay": -0.1}],
-    ids=["batch", "lr", "heads-divide", "no-seeds", "decay"],
+    [{"batch_size": 0}, {"learning_rate": -1.0}, {"d_model": 66}, {"max_epochs": 0}, {"weight_decay": -0.1}],
+    ids=["batch", "lr", "heads-divide", "epochs", "decay"],
 )
 def test_bad_values_raise(values):
     with pytest.raises(ValueError):
@@ -53,7 +51,7 @@ def test_bad_values_raise(values):
 
 
 def test_round_trip_through_dict():
-    config = TrainConfig(seeds=(1, 2), max_epochs=7)
+    config = TrainConfig(max_epochs=7, d_model=32)
     assert TrainConfig.from_dict(config.to_dict()) == config
 
 

@@ -10,7 +10,7 @@ from models.networks import build_predictor
 from models.training import compute_loss, deterministic_torch, train_run
 from tests.models.scenario_factory import make_scenarios
 
-TINY = TrainConfig(max_epochs=3, early_stopping_patience=10, batch_size=4, train_sizes=(6,), seeds=(3,))
+TINY = TrainConfig(max_epochs=3, early_stopping_patience=10, batch_size=4)
 
 
 @pytest.fixture(scope="module")

@@ -82,7 +82,7 @@ def test_duplicate_fact_keys_are_rejected(memory_con: duckdb.DuckDBPyConnection)
     tables = shard_tables(RUN, ("a",))
     support = tables["route_support"]
     tables["route_support"] = pa.concat_tables([support, support])
-    with pytest.raises(WarehouseError, match=r"table route_support: .*(PRIMARY KEY|duplicate key)"):
+    with pytest.raises(WarehouseError, match=r"table route_support: .*(PRIMARY KEY|primary key|duplicate key)"):
         write_shard(memory_con, RUN, "s0", tables)
 
 
@@ -97,7 +97,7 @@ def test_duplicate_keys_of_index_free_facts_are_rejected(memory_con: duckdb.Duck
 
 def test_a_scenario_run_cannot_be_written_twice(memory_con: duckdb.DuckDBPyConnection) -> None:
     write_shard(memory_con, RUN, "s0", shard_tables(RUN, ("a",)))
-    with pytest.raises(WarehouseError, match=r"table mode_probs: .*(PRIMARY KEY|duplicate key)"):
+    with pytest.raises(WarehouseError, match=r"table mode_probs: .*(PRIMARY KEY|primary key|duplicate key)"):
         write_shard(memory_con, RUN, "s1", shard_tables(RUN, ("a",)))
     facts = shard_tables(RUN, ("b",))
     del facts["mode_probs"]
@@ -108,7 +108,8 @@ def test_a_scenario_run_cannot_be_written_twice(memory_con: duckdb.DuckDBPyConne
 def test_fact_referring_to_unknown_candidate_is_rejected(memory_con: duckdb.DuckDBPyConnection) -> None:
     tables = shard_tables(RUN, ("a",))
     distances = tables["av_mode_distances"]
-    tables["av_mode_distances"] = _replace(distances, "candidate_id", ["ghost"] * distances.num_rows)
+    ids = distances.column("candidate_id").to_pylist()
+    tables["av_mode_distances"] = _replace(distances, "candidate_id", ["ghost"] + ids[1:])
     with pytest.raises(WarehouseError, match=r"table av_mode_distances: .*foreign key"):
         write_shard(memory_con, RUN, "s0", tables)
 
