@@ -15,7 +15,7 @@ import pyarrow as pa
 
 from ingest import arrow_records
 from ingest.scenario import Scenario
-from models.forecast import JointForecast, MarginalForecast
+from models.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForecast
 from models.metrics import joint_forecast_metrics, marginal_forecast_metrics
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
@@ -92,8 +92,12 @@ def run_fact_shard(
     support_threshold_m: float,
     settings: Sequence[Setting],
     config: PlannerConfig,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
 ) -> ShardResult:
-    """Forecast-dependent records of one run for a shard of evaluation scenarios."""
+    """Forecast-dependent records of one run for a shard of evaluation scenarios.
+
+    `fixed_mode` is the control arm's fixed pair (None: every mode re-paired), see `planner.selection.decide`.
+    """
     parts: dict[str, list[pa.Table]] = defaultdict(list)
     failures = []
     for task in tasks:
@@ -105,7 +109,7 @@ def run_fact_shard(
                 sc, candidates, task.joint, task.marginal, support_threshold_m, config,
                 footprint_scales=FOOTPRINT_SCALES,
             )
-            decisions = decide(candidates, len(sc.routes), scores, task.joint.probs, settings, config)
+            decisions = decide(candidates, len(sc.routes), scores, task.joint.probs, settings, config, fixed_mode)
             for name, table in arrow_records.run_fact_tables(
                 run_id, sc, candidates, task.joint, scores, decisions
             ).items():

@@ -53,11 +53,17 @@ def condition_joint(p: npt.ArrayLike, distances_m: npt.ArrayLike, tau_m: npt.Arr
 
 
 def collapse_control(
-    p: npt.ArrayLike, distances_m: npt.ArrayLike, tau_m: npt.ArrayLike, coupling_lambda: npt.ArrayLike
+    p: npt.ArrayLike,
+    distances_m: npt.ArrayLike,
+    tau_m: npt.ArrayLike,
+    coupling_lambda: npt.ArrayLike,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
 ) -> NDArrayFloat:
     """Traffic-scene weights w_m(c) (C, M) of the coupling C_lambda conditioned on each candidate.
 
-    Equals Eq. (3) in closed form at lambda = 1 and the joint's Eq. (4) at lambda = 0.
+    Equals Eq. (3) in closed form at lambda = 1 and the joint's Eq. (4) at lambda = 0. `fixed_mode`
+    is the pair kept out of the re-pairing (mode 0, constant velocity, for this package's forecasts);
+    None re-pairs every mode, so at lambda = 1 the control is q_ij = p_i p_j over all modes (L = 1).
     """
     probs = np.asarray(p, dtype=np.float64)
     lam = np.asarray(coupling_lambda, dtype=np.float64)
@@ -65,7 +71,10 @@ def collapse_control(
         raise ValueError("coupling_lambda must lie in [0, 1]")
     a = _scaled_kernel(probs, distances_m, tau_m)
     learned = np.ones(len(probs), dtype=bool)
-    learned[CONSTANT_VELOCITY_MODE] = False
+    if fixed_mode is not None:
+        if not 0 <= fixed_mode < len(probs):
+            raise ValueError(f"fixed_mode must be None or a mode index in 0..{len(probs) - 1}, got {fixed_mode}")
+        learned[fixed_mode] = False
     total_learned = probs[learned].sum()
     relative = np.where(learned, probs / total_learned if total_learned > 0 else 0.0, 0.0)  # p_j / L
     mixture = np.where(learned, a, 0.0).sum(axis=-1, keepdims=True)  # sum_{i >= 1} a_i

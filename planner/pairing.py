@@ -14,23 +14,28 @@ from ingest.typing import NDArrayFloat
 from models.forecast import CONSTANT_VELOCITY_MODE
 
 
-def _learned(p: npt.ArrayLike) -> tuple[NDArrayFloat, float]:
-    """Learned-mode probabilities p_1..p_K (K,) and their total L, validating p (K + 1,)."""
+def _learned(p: npt.ArrayLike, fixed_mode: int | None = CONSTANT_VELOCITY_MODE) -> tuple[NDArrayFloat, float]:
+    """Re-paired probabilities (all modes but `fixed_mode`; all when None) and their total L."""
     probs = np.asarray(p, dtype=np.float64)
     if probs.ndim != 1 or len(probs) < 2:
         raise ValueError(f"mode probabilities must be (K + 1,) with K >= 1, got shape {probs.shape}")
     if np.any(probs < 0) or not np.isfinite(probs).all():
         raise ValueError("mode probabilities must be finite and non-negative")
-    learned = np.delete(probs, CONSTANT_VELOCITY_MODE)
+    if fixed_mode is not None and not 0 <= fixed_mode < len(probs):
+        raise ValueError(f"fixed_mode must be None or a mode index in 0..{len(probs) - 1}, got {fixed_mode}")
+    learned = probs if fixed_mode is None else np.delete(probs, fixed_mode)
     total = float(learned.sum())
     if total <= 0:
         raise ValueError("the learned modes carry no probability (L = 0); the control is undefined")
     return learned, total
 
 
-def product_control(p: npt.ArrayLike) -> NDArrayFloat:
-    """Eq. (1): q_ij = p_i p_j / L over learned modes i, j in 1..K -> (K, K)."""
-    learned, total = _learned(p)
+def product_control(p: npt.ArrayLike, fixed_mode: int | None = CONSTANT_VELOCITY_MODE) -> NDArrayFloat:
+    """Eq. (1): q_ij = p_i p_j / L over learned modes i, j in 1..K -> (K, K).
+
+    With `fixed_mode` None every mode is re-paired: (K + 1, K + 1) with L = 1.
+    """
+    learned, total = _learned(p, fixed_mode)
     return np.outer(learned, learned) / total
 
 
@@ -40,7 +45,9 @@ def pairing_marginals(q: npt.ArrayLike) -> tuple[NDArrayFloat, NDArrayFloat]:
     return mat.sum(axis=1), mat.sum(axis=0)
 
 
-def coupling(p: npt.ArrayLike, coupling_lambda: float) -> NDArrayFloat:
+def coupling(
+    p: npt.ArrayLike, coupling_lambda: float, fixed_mode: int | None = CONSTANT_VELOCITY_MODE
+) -> NDArrayFloat:
     """Eq. (5): C_lambda(i, j) = (1 - lambda) p_i 1{i = j} + lambda p_i p_j / L -> (K, K).
 
     lambda = 0 is the learned same-index pairing, lambda = 1 the product control; every lambda keeps
@@ -48,5 +55,5 @@ def coupling(p: npt.ArrayLike, coupling_lambda: float) -> NDArrayFloat:
     """
     if not 0.0 <= coupling_lambda <= 1.0:
         raise ValueError(f"coupling_lambda must lie in [0, 1], got {coupling_lambda}")
-    learned, _ = _learned(p)
-    return (1.0 - coupling_lambda) * np.diag(learned) + coupling_lambda * product_control(p)
+    learned, _ = _learned(p, fixed_mode)
+    return (1.0 - coupling_lambda) * np.diag(learned) + coupling_lambda * product_control(p, fixed_mode)

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ingest.typing import NDArrayFloat, NDArrayInt
-from models.forecast import N_MODES
+from models.forecast import CONSTANT_VELOCITY_MODE, N_MODES
 from planner.conditioning import collapse_control
 from planner.config import PlannerConfig
 from planner.costs import traffic_cost
@@ -60,8 +60,13 @@ def decide(
     probs: NDArrayFloat,
     settings: Sequence[Setting],
     config: PlannerConfig,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
 ) -> SettingDecisions:
-    """Weights (T, 2, C, M), costs (T, 2, C), selections (T, 2, R) and route changes (T, R)."""
+    """Weights (T, 2, C, M), costs (T, 2, C), selections (T, 2, R) and route changes (T, R).
+
+    `fixed_mode` is the control's fixed pair (see `planner.conditioning.collapse_control`); None
+    re-pairs all six modes.
+    """
     p = np.asarray(probs, dtype=np.float64)
     if p.shape != (N_MODES,):
         raise ValueError(f"scene probabilities must be ({N_MODES},), got {p.shape}")
@@ -69,7 +74,9 @@ def decide(
     tau = np.array([s.tau_m for s in settings], dtype=np.float64)
     lam = np.stack([np.zeros(n_set), np.array([s.coupling_lambda for s in settings])], axis=1)  # (T, 2)
     scale = scale_indices(settings, scores.footprint_scales)
-    weights = collapse_control(p, scores.av_mode_distance_m, tau[:, None, None, None], lam[:, :, None, None])
+    weights = collapse_control(
+        p, scores.av_mode_distance_m, tau[:, None, None, None], lam[:, :, None, None], fixed_mode=fixed_mode
+    )
     weights = np.broadcast_to(weights, (n_set, 2, n_cand, N_MODES))
     per_scene = traffic_cost(scores.traffic_collision, scores.traffic_clearance_cost, config)[scale]  # (T, C, M)
     plan = config.progress_weight * candidates.progress_cost + config.comfort_weight * candidates.comfort_cost

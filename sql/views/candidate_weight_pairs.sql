@@ -4,6 +4,8 @@
 -- Control arm, coupling C_lambda of Eq. (5) collapsed to the six traffic scenes (Eq. (3) at lambda = 1):
 --   w_0 ∝ p_0 k_0,  w_j ∝ (1 - lambda) p_j k_j + lambda (p_j / L) A  (j >= 1),
 --   A = sum_{i>=1} p_i k_i,  L = sum_{j>=1} p_j,  normalizer p_0 k_0 + A.
+-- The fixed pair (mode 0 above) is the run's `run_controls.fixed_mode`: mode 0 when the run has no
+-- row; NULL means no fixed pair, so every mode is re-paired (L = 1, normalizer A).
 -- The per-candidate minimum distance is subtracted inside exp (it cancels in every ratio) so that
 -- small tau cannot underflow every kernel to zero.
 with distances as (
@@ -17,18 +19,20 @@ kernels as (
     select
         d.run_id, d.scenario_id, d.candidate_id, d.mode, s.setting_id, s.coupling_lambda,
         p.p,
-        p.p * exp(-d.excess_distance_m / s.tau_m) as pk
+        p.p * exp(-d.excess_distance_m / s.tau_m) as pk,
+        coalesce(d.mode = case when rc.run_id is null then 0 else rc.fixed_mode end, false) as is_fixed
     from distances as d
     join mode_probs as p using (run_id, scenario_id, mode)
+    left join run_controls as rc on rc.run_id = d.run_id
     cross join settings as s
 ),
 
 totals as (
     select
         run_id, scenario_id, candidate_id, setting_id,
-        sum(case when mode = 0 then pk else 0 end) as fixed_pk,
-        sum(case when mode > 0 then pk else 0 end) as learned_pk,
-        sum(case when mode > 0 then p else 0 end) as learned_p
+        sum(case when is_fixed then pk else 0 end) as fixed_pk,
+        sum(case when not is_fixed then pk else 0 end) as learned_pk,
+        sum(case when not is_fixed then p else 0 end) as learned_p
     from kernels
     group by all
 ),
@@ -39,7 +43,7 @@ numerators as (
         t.fixed_pk + t.learned_pk as normalizer,
         k.pk as joint_numerator,
         case
-            when k.mode = 0 then k.pk
+            when k.is_fixed then k.pk
             else (1 - k.coupling_lambda) * k.pk
                 + k.coupling_lambda * coalesce(k.p / nullif(t.learned_p, 0), 0) * t.learned_pk
         end as control_numerator
