@@ -69,7 +69,9 @@ class RayExecutor(_ContextMixin):
     started is shut down by `close`; one it merely connected to is left running.
     """
 
-    def __init__(self, address: str | None = None, workers: int | None = None, max_in_flight: int | None = None) -> None:
+    def __init__(
+        self, address: str | None = None, workers: int | None = None, max_in_flight: int | None = None
+    ) -> None:
         try:
             import ray
         except ImportError:

@@ -67,7 +67,11 @@ def _names(values: Sequence[object]) -> str:
 def _coordinates(path: Path, table: pa.Table, column: str) -> NDArrayFloat:
     """(n, 60) float64 from a list column; wrong lengths, nulls and NaNs raise naming the first row."""
     col = table.column(column).combine_chunks()
-    if not (pa.types.is_list(col.type) or pa.types.is_large_list(col.type) or pa.types.is_fixed_size_list(col.type)):
+    if not (
+        pa.types.is_list(col.type)
+        or pa.types.is_large_list(col.type)
+        or pa.types.is_fixed_size_list(col.type)
+    ):
         raise ForecastFileError(path, f"column {column} must be a list of numbers, got {col.type}")
     if not (pa.types.is_floating(col.type.value_type) or pa.types.is_integer(col.type.value_type)):
         raise ForecastFileError(path, f"column {column} must hold numbers, got {col.type.value_type}")
@@ -100,26 +104,35 @@ def read_forecast_rows(path: Path | str, index_column: str) -> ForecastRows:
     required = ("scenario_id", index_column, "track_id", "probability", "predicted_x", "predicted_y")
     missing = [c for c in required if c not in table.column_names]
     if missing:
-        raise ForecastFileError(path, f"missing column(s) {', '.join(missing)} (required: {', '.join(required)})")
+        raise ForecastFileError(
+            path, f"missing column(s) {', '.join(missing)} (required: {', '.join(required)})"
+        )
     if table.num_rows == 0:
         raise ForecastFileError(path, "the file has no rows")
     for column in required:
         if table.column(column).null_count:
-            raise ForecastFileError(path, f"column {column} has {table.column(column).null_count} null value(s)")
+            raise ForecastFileError(
+                path, f"column {column} has {table.column(column).null_count} null value(s)"
+            )
     kinds = {"scenario_id": pa.types.is_string, "track_id": pa.types.is_string, index_column: pa.types.is_integer,
              "probability": lambda t: pa.types.is_floating(t) or pa.types.is_integer(t)}  # fmt: skip
     for column, ok in kinds.items():
         typ = table.schema.field(column).type
         if not (ok(typ) or (column in ("scenario_id", "track_id") and pa.types.is_large_string(typ))):
-            raise ForecastFileError(path, f"column {column} has type {typ}, which the contract does not allow")
-    xy = np.stack([_coordinates(path, table, "predicted_x"), _coordinates(path, table, "predicted_y")], axis=-1)
+            raise ForecastFileError(
+                path, f"column {column} has type {typ}, which the contract does not allow"
+            )
+    xy = np.stack(
+        [_coordinates(path, table, "predicted_x"), _coordinates(path, table, "predicted_y")], axis=-1
+    )
     probability = table.column("probability").to_numpy().astype(np.float64)
     for name, values in (("probability", probability), ("predicted_x/predicted_y", xy)):
         finite = np.isfinite(values).reshape(len(values), -1).all(axis=1)
         if not finite.all():
             row = int(np.flatnonzero(~finite)[0])
             raise ForecastFileError(
-                path, f"column {name}: {int((~finite).sum())} row(s) hold NaN or infinity; first: row {row} "
+                path,
+                f"column {name}: {int((~finite).sum())} row(s) hold NaN or infinity; first: row {row} "
                 f"(scenario {table.column('scenario_id')[row]}, track {table.column('track_id')[row]})",
             )
     if np.any(probability < 0):
@@ -129,7 +142,8 @@ def read_forecast_rows(path: Path | str, index_column: str) -> ForecastRows:
     if duplicated.height:
         first = duplicated.row(0)
         raise ForecastFileError(
-            path, f"{duplicated.height} duplicate rows for (scenario_id, {index_column}, track_id); first: {first}"
+            path,
+            f"{duplicated.height} duplicate rows for (scenario_id, {index_column}, track_id); first: {first}",
         )
     return ForecastRows(
         path=path,
@@ -149,7 +163,9 @@ def check_scenario_ids(
     root, study = set(root_ids), set(study_ids)
     unknown = sorted(in_file - root)
     if unknown:
-        raise ForecastFileError(rows.path, f"{len(unknown)} scenario id(s) absent from the AV2 root: {_names(unknown)}")
+        raise ForecastFileError(
+            rows.path, f"{len(unknown)} scenario id(s) absent from the AV2 root: {_names(unknown)}"
+        )
     outside = sorted(in_file - study)
     if outside:
         raise ForecastFileError(
@@ -160,7 +176,8 @@ def check_scenario_ids(
     absent = sorted(study - in_file)
     if absent:
         raise ForecastFileError(
-            rows.path, f"{len(absent)} scenario(s) of the {what}'s evaluation/support-development sets have no "
+            rows.path,
+            f"{len(absent)} scenario(s) of the {what}'s evaluation/support-development sets have no "
             f"forecast: {_names(absent)}",
         )
 
@@ -176,7 +193,9 @@ def _gather(rows: ForecastRows, scenarios: Sequence[Scenario], index_name: str) 
          "row": np.arange(len(rows.index))}
     )  # fmt: skip
     counts = frame.group_by("scenario_id").agg(
-        pl.col("index").n_unique().alias("k"), pl.col("index").min().alias("lo"), pl.col("index").max().alias("hi")
+        pl.col("index").n_unique().alias("k"),
+        pl.col("index").min().alias("lo"),
+        pl.col("index").max().alias("hi"),
     )
     bad = counts.filter((pl.col("k") != N_MODES) | (pl.col("lo") != 0) | (pl.col("hi") != N_MODES - 1))
     if bad.height:
@@ -233,13 +252,15 @@ def joint_forecasts(rows: ForecastRows, scenarios: Sequence[Scenario]) -> dict[s
         spread = np.abs(p_kn - p_kn[:, :1]).max()
         if spread > WORLD_PROBABILITY_TOLERANCE:
             raise ForecastFileError(
-                rows.path, f"scenario {sc.scenario_id}: a world's rows disagree on its probability (by {spread:.3g})"
+                rows.path,
+                f"scenario {sc.scenario_id}: a world's rows disagree on its probability (by {spread:.3g})",
             )
         probs = p_kn[:, 0].copy()
         total = probs.sum()
         if abs(total - 1.0) > PROBABILITY_SUM_TOLERANCE:
             raise ForecastFileError(
-                rows.path, f"scenario {sc.scenario_id}: world probabilities sum to {total:.9f}, not 1 "
+                rows.path,
+                f"scenario {sc.scenario_id}: world probabilities sum to {total:.9f}, not 1 "
                 f"(tolerance {PROBABILITY_SUM_TOLERANCE:g})",
             )
         xy = _frame(sc).points_to_av(rows.xy_city_m[rows_km])  # (K, N, 60, 2)
@@ -261,7 +282,8 @@ def marginal_forecasts(rows: ForecastRows, scenarios: Sequence[Scenario]) -> dic
         if bad.size:
             track = (AV_TRACK_ID, *sc.track_ids[1:])[bad[0]]
             raise ForecastFileError(
-                rows.path, f"scenario {sc.scenario_id}: mode probabilities of track {track} sum to "
+                rows.path,
+                f"scenario {sc.scenario_id}: mode probabilities of track {track} sum to "
                 f"{totals[bad[0]]:.9f}, not 1 (tolerance {PROBABILITY_SUM_TOLERANCE:g}); {bad.size} track(s) affected",
             )
         xy = _frame(sc).points_to_av(rows.xy_city_m[rows_km])  # (K, N, 60, 2)

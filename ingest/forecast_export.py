@@ -42,7 +42,9 @@ def _table(index_name: str, sid: list, index: list, track: list, prob: list, xy:
 
 
 def _city(sc: Scenario, xy_av_m: NDArrayFloat) -> NDArrayFloat:
-    return AVFrame(np.asarray(sc.av_origin_city_m, dtype=np.float64), float(sc.av_heading_city_rad)).points_to_city(xy_av_m)
+    return AVFrame(
+        np.asarray(sc.av_origin_city_m, dtype=np.float64), float(sc.av_heading_city_rad)
+    ).points_to_city(xy_av_m)
 
 
 def joint_forecast_table(scenarios: Sequence[Scenario], forecasts: Mapping[str, JointForecast]) -> pa.Table:
@@ -51,7 +53,9 @@ def joint_forecast_table(scenarios: Sequence[Scenario], forecasts: Mapping[str, 
     for sc in scenarios:
         f = forecasts[sc.scenario_id]
         agents = np.asarray((AV_TRACK_ID, *sc.track_ids[1:]), dtype=object)
-        scene = np.concatenate([np.asarray(f.av_xy_m)[:, None], np.asarray(f.traffic_xy_m)], axis=1)  # (K, N, 60, 2)
+        scene = np.concatenate(
+            [np.asarray(f.av_xy_m)[:, None], np.asarray(f.traffic_xy_m)], axis=1
+        )  # (K, N, 60, 2)
         n = agents.size
         sid.append(np.full(N_MODES * n, sc.scenario_id, dtype=object))
         index.append(np.repeat(np.arange(N_MODES), n))
@@ -61,13 +65,17 @@ def joint_forecast_table(scenarios: Sequence[Scenario], forecasts: Mapping[str, 
     return _table(JOINT_INDEX, sid, index, track, prob, xy)
 
 
-def marginal_forecast_table(scenarios: Sequence[Scenario], forecasts: Mapping[str, MarginalForecast]) -> pa.Table:
+def marginal_forecast_table(
+    scenarios: Sequence[Scenario], forecasts: Mapping[str, MarginalForecast]
+) -> pa.Table:
     """Contract rows (scenario_id, track_id, mode, probability, predicted_x, predicted_y), city frame."""
     sid, index, track, prob, xy = [], [], [], [], []
     for sc in scenarios:
         f = forecasts[sc.scenario_id]
         agents = np.asarray((AV_TRACK_ID, *sc.track_ids[1:]), dtype=object)
-        modes = np.concatenate([np.asarray(f.av_xy_m)[None], np.asarray(f.traffic_xy_m)], axis=0)  # (N, K, 60, 2)
+        modes = np.concatenate(
+            [np.asarray(f.av_xy_m)[None], np.asarray(f.traffic_xy_m)], axis=0
+        )  # (N, K, 60, 2)
         probs = np.concatenate([np.asarray(f.av_probs)[None], np.asarray(f.traffic_probs)], axis=0)  # (N, K)
         n = agents.size
         sid.append(np.full(N_MODES * n, sc.scenario_id, dtype=object))
@@ -76,7 +84,9 @@ def marginal_forecast_table(scenarios: Sequence[Scenario], forecasts: Mapping[st
         prob.append(probs.ravel())
         xy.append(_city(sc, modes).reshape(N_MODES * n, N_FUTURE_STEPS, 2))
     table = _table(MARGINAL_INDEX, sid, index, track, prob, xy)
-    return table.select(["scenario_id", "track_id", MARGINAL_INDEX, "probability", "predicted_x", "predicted_y"])
+    return table.select(
+        ["scenario_id", "track_id", MARGINAL_INDEX, "probability", "predicted_x", "predicted_y"]
+    )
 
 
 def write_forecast_table(table: pa.Table, out: Path | str) -> Path:
@@ -112,7 +122,11 @@ def export_run_forecasts(config, run: str, out: Path | str, marginal_out: Path |
     if not joint_path.is_file():
         raise FileNotFoundError(f"run {run}: no joint checkpoint at {joint_path}")
     _, joint_model = load_predictor(joint_path)
-    joint = {sc.scenario_id: f for part in parts for sc, f in zip(part, predict_joint(joint_model, part, batch), strict=True)}
+    joint = {
+        sc.scenario_id: f
+        for part in parts
+        for sc, f in zip(part, predict_joint(joint_model, part, batch), strict=True)
+    }
     write_forecast_table(joint_forecast_table(ordered, joint), out)
     if marginal_out is not None:
         _, marginal_model = load_predictor(config.checkpoint_path(run, "marginal"))

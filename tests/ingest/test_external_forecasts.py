@@ -60,10 +60,31 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     assert main(["train", *common]) == 0
     assert main(["evaluate", *common]) == 0
     joint, marginal = root / "joint.parquet", root / "marginal.parquet"
-    assert main(["forecasts", "export", *common, "--run", RUN, "--out", str(joint), "--marginal-out", str(marginal)]) == 0
+    assert (
+        main(
+            [
+                "forecasts",
+                "export",
+                *common,
+                "--run",
+                RUN,
+                "--out",
+                str(joint),
+                "--marginal-out",
+                str(marginal),
+            ]
+        )
+        == 0
+    )
     assert main(["evaluate", *common, "--forecasts", str(joint), "--marginal-forecasts", str(marginal), "--name", "ext",
                  "--train-size", "8"]) == 0  # fmt: skip
-    return {"config": config, "work": work, "db": work / "results.duckdb", "joint": joint, "marginal": marginal}
+    return {
+        "config": config,
+        "work": work,
+        "db": work / "results.duckdb",
+        "joint": joint,
+        "marginal": marginal,
+    }
 
 
 def _rows(db: Path, sql: str, run: str) -> list[tuple]:
@@ -107,13 +128,27 @@ def test_reingested_export_gives_identical_records(study: dict[str, Path]) -> No
 
 def test_export_is_in_the_contract(study: dict[str, Path]) -> None:
     joint = pq.read_table(study["joint"])
-    assert joint.column_names == ["scenario_id", "world", "track_id", "probability", "predicted_x", "predicted_y"]
+    assert joint.column_names == [
+        "scenario_id",
+        "world",
+        "track_id",
+        "probability",
+        "predicted_x",
+        "predicted_y",
+    ]
     assert set(pc.list_value_length(joint.column("predicted_x")).to_pylist()) == {60}
     av = joint.filter(pc.equal(joint.column("track_id"), "AV"))
     sums = av.group_by("scenario_id").aggregate([("probability", "sum")]).column("probability_sum").to_numpy()
     np.testing.assert_allclose(sums, 1.0, atol=1e-9)
     marginal = pq.read_table(study["marginal"])
-    assert marginal.column_names == ["scenario_id", "track_id", "mode", "probability", "predicted_x", "predicted_y"]
+    assert marginal.column_names == [
+        "scenario_id",
+        "track_id",
+        "mode",
+        "probability",
+        "predicted_x",
+        "predicted_y",
+    ]
 
 
 def _fact_counts(db: Path) -> dict[str, int]:
@@ -162,13 +197,21 @@ def _bad_files(joint: pa.Table, data, ids) -> dict[str, tuple[pa.Table, str]]:
     outside = sorted(set(data.strata) - set(ids))[0]
     return {
         "probabilities": (_with_column(joint, "probability", pa.array(prob * 1.01)), "sum to"),
-        "no AV": (joint.filter(pc.invert(pc.and_(is_av, pc.equal(joint.column("scenario_id"), first)))), "AV track"),
+        "no AV": (
+            joint.filter(pc.invert(pc.and_(is_av, pc.equal(joint.column("scenario_id"), first)))),
+            "AV track",
+        ),
         "steps": (_with_column(joint, "predicted_x", pa.array(short_x, pa.list_(pa.float64()))), "60 steps"),
         "NaN": (_with_column(joint, "predicted_x", pa.array(nan_x, pa.list_(pa.float64()))), "NaN"),
         "duplicate": (pa.concat_tables([joint, joint.slice(0, 1)]), "duplicate"),
         "unknown id": (
-            _with_column(joint, "scenario_id", pc.if_else(pc.equal(joint.column("scenario_id"), first), "nowhere",
-                                                          joint.column("scenario_id"))),
+            _with_column(
+                joint,
+                "scenario_id",
+                pc.if_else(
+                    pc.equal(joint.column("scenario_id"), first), "nowhere", joint.column("scenario_id")
+                ),
+            ),
             "absent from the AV2 root: nowhere",
         ),
         "outside study": (
@@ -176,15 +219,23 @@ def _bad_files(joint: pa.Table, data, ids) -> dict[str, tuple[pa.Table, str]]:
             "neither the study's evaluation",
         ),
         "missing actor": (
-            joint.filter(pc.invert(pc.and_(pc.equal(joint.column("track_id"), one_actor),
-                                           pc.equal(joint.column("scenario_id"), first)))),
-            f"selected traffic actor(s) missing from the forecast .*{re.escape(str(one_actor))}",
+            joint.filter(
+                pc.invert(
+                    pc.and_(
+                        pc.equal(joint.column("track_id"), one_actor),
+                        pc.equal(joint.column("scenario_id"), first),
+                    )
+                )
+            ),
+            rf"selected traffic actor\(s\) missing from the forecast .*{re.escape(str(one_actor))}",
         ),  # fmt: skip
         "five worlds": (joint.filter(pc.less(joint.column("world"), 5)), "worlds 0..5"),
     }
 
 
-def test_invalid_files_are_rejected_with_a_clear_message(study: dict[str, Path], study_data, tmp_path: Path) -> None:
+def test_invalid_files_are_rejected_with_a_clear_message(
+    study: dict[str, Path], study_data, tmp_path: Path
+) -> None:
     _, data, ids = study_data
     joint = pq.read_table(study["joint"])
     for name, (table, message) in _bad_files(joint, data, ids).items():
@@ -205,7 +256,9 @@ def test_rejected_file_writes_nothing(study: dict[str, Path], study_data, tmp_pa
     assert _fact_counts(study["db"]) == before
 
 
-def test_unselected_actors_are_ignored_and_joint_marginals_are_the_fallback(study: dict[str, Path], study_data, tmp_path: Path) -> None:
+def test_unselected_actors_are_ignored_and_joint_marginals_are_the_fallback(
+    study: dict[str, Path], study_data, tmp_path: Path
+) -> None:
     joint = pq.read_table(study["joint"])
     stranger = _with_column(joint.slice(0, 6), "track_id", pa.array(["not-selected"] * 6))
     stranger = _with_column(stranger, "world", pa.array(range(6), pa.int32()))
@@ -221,21 +274,33 @@ def test_unselected_actors_are_ignored_and_joint_marginals_are_the_fallback(stud
 
 
 @pytest.mark.parametrize("fixed_mode", [None, 2])
-def test_view_weights_follow_the_runs_fixed_mode(study: dict[str, Path], study_data, fixed_mode: int | None) -> None:
+def test_view_weights_follow_the_runs_fixed_mode(
+    study: dict[str, Path], study_data, fixed_mode: int | None
+) -> None:
     """SQL candidate_weights equal the planner's collapse_control with the run's fixed pair."""
     config, _, _ = study_data
     name = f"ext-fixed-{fixed_mode}"
-    evaluate_external(replace(config), study["joint"], name, fixed_mode=fixed_mode, db_path=study["db"], train_size=8)
+    evaluate_external(
+        replace(config), study["joint"], name, fixed_mode=fixed_mode, db_path=study["db"], train_size=8
+    )
     con = duckdb.connect(str(study["db"]), read_only=True)
     try:
-        sid, cid = con.execute("select scenario_id, candidate_id from av_mode_distances where run_id = ? limit 1", [name]).fetchall()[0]
+        sid, cid = con.execute(
+            "select scenario_id, candidate_id from av_mode_distances where run_id = ? limit 1", [name]
+        ).fetchall()[0]
         d = np.array([r[0] for r in con.execute(
             "select distance_m from av_mode_distances where run_id = ? and scenario_id = ? and candidate_id = ? order by mode",
             [name, sid, cid]).fetchall()])  # fmt: skip
-        p = np.array([r[0] for r in con.execute(
-            "select p from mode_probs where run_id = ? and scenario_id = ? order by mode", [name, sid]).fetchall()])
+        p = np.array(
+            [
+                r[0]
+                for r in con.execute(
+                    "select p from mode_probs where run_id = ? and scenario_id = ? order by mode", [name, sid]
+                ).fetchall()
+            ]
+        )
         rows = con.execute(
-            "select s.tau_m, s.coupling_lambda, list(w.weight order by w.mode) from candidate_weights as w "
+            "select w.setting_id, s.tau_m, s.coupling_lambda, list(w.weight order by w.mode) from candidate_weights as w "
             "join settings as s using (setting_id) where w.run_id = ? and w.scenario_id = ? and w.candidate_id = ? "
             "and w.arm = 'control' group by all", [name, sid, cid]).fetchall()  # fmt: skip
         stored = con.execute("select fixed_mode from run_controls where run_id = ?", [name]).fetchall()
@@ -243,14 +308,16 @@ def test_view_weights_follow_the_runs_fixed_mode(study: dict[str, Path], study_d
         con.close()
     assert stored == [(fixed_mode,)]
     assert rows
-    for tau, lam, weights in rows:
+    for _, tau, lam, weights in rows:
         expected = collapse_control(p, d[None], tau, lam, fixed_mode=fixed_mode)[0]
         np.testing.assert_allclose(weights, expected, atol=1e-12)
 
 
 # --- the control without a fixed pair (planner.conditioning) ---------------------------------------
 
-_probs = st.lists(st.floats(0.01, 1.0), min_size=N_MODES, max_size=N_MODES).map(lambda v: np.array(v) / sum(v))
+_probs = st.lists(st.floats(0.01, 1.0), min_size=N_MODES, max_size=N_MODES).map(
+    lambda v: np.array(v) / sum(v)
+)
 _dist = st.lists(st.floats(0.0, 30.0), min_size=N_MODES, max_size=N_MODES).map(np.array)
 
 
@@ -262,10 +329,18 @@ def test_product_control_without_fixed_pair_ignores_the_candidate(p, d, tau) -> 
 
 
 @settings(max_examples=40, deadline=None)
-@given(p=_probs, d=_dist, tau=st.floats(0.3, 10.0), lam=st.floats(0.0, 1.0), fixed=st.sampled_from([None, 0, 3]))
-def test_every_fixed_mode_keeps_the_joint_at_lambda_zero_and_the_default_is_mode_zero(p, d, tau, lam, fixed) -> None:
-    np.testing.assert_allclose(collapse_control(p, d[None], tau, 0.0, fixed_mode=fixed), condition_joint(p, d[None], tau), atol=1e-12)
-    np.testing.assert_array_equal(collapse_control(p, d[None], tau, lam), collapse_control(p, d[None], tau, lam, fixed_mode=0))
+@given(
+    p=_probs, d=_dist, tau=st.floats(0.3, 10.0), lam=st.floats(0.0, 1.0), fixed=st.sampled_from([None, 0, 3])
+)
+def test_every_fixed_mode_keeps_the_joint_at_lambda_zero_and_the_default_is_mode_zero(
+    p, d, tau, lam, fixed
+) -> None:
+    np.testing.assert_allclose(
+        collapse_control(p, d[None], tau, 0.0, fixed_mode=fixed), condition_joint(p, d[None], tau), atol=1e-12
+    )
+    np.testing.assert_array_equal(
+        collapse_control(p, d[None], tau, lam), collapse_control(p, d[None], tau, lam, fixed_mode=0)
+    )
     assert np.isclose(collapse_control(p, d[None], tau, lam, fixed_mode=fixed).sum(), 1.0)
 
 
@@ -285,7 +360,9 @@ def test_joint_table_round_trips_through_the_av_frame(study_data, tmp_path: Path
     forecasts = {}
     for sid in ids:
         a = data.scenarios[sid].n_traffic
-        forecasts[sid] = JointForecast(rng.normal(size=(6, 60, 2)) * 5, rng.normal(size=(6, a, 60, 2)) * 5, np.full(6, 1 / 6))
+        forecasts[sid] = JointForecast(
+            rng.normal(size=(6, 60, 2)) * 5, rng.normal(size=(6, a, 60, 2)) * 5, np.full(6, 1 / 6)
+        )
     table = joint_forecast_table([data.scenarios[s] for s in ids], forecasts)
     loaded = _load(_write(table, tmp_path / "j.parquet"), study_data)
     for sid, f in forecasts.items():

@@ -30,9 +30,14 @@ def test_paper_toml_equals_the_defaults():
 
 
 def test_demo_toml_is_small():
+    """The demo keeps the paper's architecture but trains for minutes, not the paper's 50 epochs."""
     with open(CONFIGS / "demo.toml", "rb") as handle:
-        config = TrainConfig.from_dict(tomllib.load(handle)["train"])
-    assert config.max_epochs == 3 and config.early_stopping_patience == 2
+        demo = TrainConfig.from_dict(tomllib.load(handle)["train"])
+    with open(CONFIGS / "paper.toml", "rb") as handle:
+        paper = TrainConfig.from_dict(tomllib.load(handle)["train"])
+    assert demo.max_epochs <= 20 < paper.max_epochs
+    assert demo.early_stopping_patience < demo.max_epochs
+    assert (demo.d_model, demo.n_heads, demo.n_layers) == (paper.d_model, paper.n_heads, paper.n_layers)
 
 
 def test_unknown_key_is_named():
