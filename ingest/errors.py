@@ -20,3 +20,7 @@ class ScenarioError(ValueError):
     def __reduce__(self) -> tuple[type[ScenarioError], tuple[Path, str]]:
         # Rebuild from (path, problem) so the error survives a process-pool boundary.
         return (type(self), (self.path, self.problem))
+
+
+class StudyDataError(ValueError):
+    """A data root that cannot hold the study's roles (e.g. no scenario left for support development)."""

@@ -24,6 +24,7 @@ from ingest.evaluate import (
     support_statistics,
 )
 from ingest.executors import Executor, LocalExecutor
+from ingest.errors import StudyDataError
 from ingest.scenario import Scenario
 from ingest.scenario_cache import load_scenarios
 from ingest.splits import SplitPlan, check_disjoint, list_scenario_dirs, plan_splits
@@ -83,6 +84,12 @@ def load_study_data(config: StudyConfig, root: Path, need_train: bool = True) ->
         n_evaluation=config.splits.n_evaluation,
         seed=config.splits.split_seed,
     )
+    if not plan.support_dev_ids or not plan.evaluation_ids:
+        raise StudyDataError(
+            f"{root / 'val'}: {len(val_dirs)} scenario(s) cannot fill both the support-development and the "
+            "evaluation role; at least 2 are needed (the support threshold is calibrated on scenarios "
+            "disjoint from the evaluated ones)"
+        )
     report = check_disjoint(plan)
     needed_train = set(plan.checkpoint_val_ids)
     for ids in plan.train_ids_by_size.values():

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from ingest.errors import ScenarioError, StudyDataError
 from pairing.config import ConfigError, load_config, packaged_config
 
 
@@ -180,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ConfigError as exc:
+    except (ConfigError, StudyDataError, ScenarioError, FileNotFoundError) as exc:
         print(f"pairing: {exc}", file=sys.stderr)
         return 2
 
