@@ -27,7 +27,7 @@ from ingest.typing import NDArrayFloat, NDArrayInt
 
 DEFAULT_SEED = 20290728
 DEFAULT_REPLICATES = 10_000
-DEFAULT_CHUNK = 2_500
+DEFAULT_CHUNK = 10_000  # one product per call at B = 10,000: fastest measured (0.35 s vs 0.6 s at 2,500)
 DEFAULT_DTYPE = np.float32
 _DRAW_BLOCK = 1_000  # rows per integers() call; fixed so draws never depend on the arithmetic chunk
 

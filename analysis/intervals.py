@@ -44,12 +44,37 @@ def percentile_bounds(
     _check_confidence(confidence)
     replicates = np.asarray(replicates, dtype=np.float64)
     alpha = (1.0 - confidence) / 2.0
-    if np.isnan(replicates).any():  # nanquantile loops over rows; use it only when needed
-        with np.errstate(invalid="ignore"):
-            lo, hi = np.nanquantile(replicates, [alpha, 1.0 - alpha], axis=-1, method="linear")
-    else:
-        lo, hi = np.quantile(replicates, [alpha, 1.0 - alpha], axis=-1, method="linear")
+    lo, hi = linear_quantiles(replicates, (alpha, 1.0 - alpha))
     return Bounds(np.asarray(estimate, dtype=np.float64), lo, hi)
+
+
+def linear_quantiles(values: NDArrayFloat, quantiles: tuple[float, ...]) -> tuple[NDArrayFloat, ...]:
+    """Numpy's 'linear' quantiles along the last axis, NaNs dropped per row, from one sort.
+
+    One np.sort and a gather is several times faster than np.quantile's multi-kth partition (and
+    than np.nanquantile's loop over rows) on (K, 10,000) replicate matrices. A row without finite
+    values gives NaN.
+
+    Args:
+        values: (..., B).
+
+    Returns:
+        One (...) array per requested quantile.
+    """
+    ordered = np.sort(values, axis=-1)  # NaNs sort last
+    n_valid = values.shape[-1] - np.isnan(ordered).sum(axis=-1, keepdims=True)
+    last = np.maximum(n_valid - 1, 0)
+    out = []
+    for q in quantiles:
+        position = last * q
+        below = np.floor(position).astype(np.int64)
+        above = np.minimum(below + 1, last)
+        frac = position - below
+        a = np.take_along_axis(ordered, below, axis=-1)
+        b = np.take_along_axis(ordered, above, axis=-1)
+        value = np.where(frac >= 0.5, b - (b - a) * (1.0 - frac), a + (b - a) * frac)  # numpy's lerp
+        out.append(np.where(n_valid > 0, value, np.nan)[..., 0])
+    return tuple(out)
 
 
 def seed_t_bounds(run_effects: NDArrayFloat, confidence: float = DEFAULT_CONFIDENCE) -> Bounds:

@@ -1,4 +1,8 @@
-"""Render result frames as CSV (full precision), Markdown and LaTeX booktabs (3 decimals)."""
+"""Render result frames as CSV (full precision), Markdown and LaTeX booktabs (3 decimals).
+
+A table may come with a display frame of preformatted string cells (the paper's cell style, see
+`analysis.paper_style`): Markdown and LaTeX then show it, while the CSV keeps the tidy numbers.
+"""
 
 from __future__ import annotations
 
@@ -43,8 +47,14 @@ def _pooled(frame: pl.DataFrame, cells: list[str]) -> list[str]:
     return cells
 
 
+_LATEX_REPLACEMENTS = (
+    ("\\", r"\textbackslash{}"), ("_", r"\_"), ("%", r"\%"), ("&", r"\&"), ("#", r"\#"),
+    ("\u2212", "$-$"), ("\u00d7", r"$\times$"), ("\u03c4", r"$\tau$"), ("\u0394", r"$\Delta$"),
+)  # fmt: skip
+
+
 def _latex_escape(text: str) -> str:
-    for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("%", r"\%"), ("&", r"\&"), ("#", r"\#")):
+    for a, b in _LATEX_REPLACEMENTS:
         text = text.replace(a, b)
     return text
 
@@ -67,11 +77,14 @@ def to_latex(frame: pl.DataFrame, caption: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_table(frame: pl.DataFrame, out_dir: Path, name: str, caption: str) -> tuple[Path, Path, Path]:
-    """Write `<name>.csv`, `<name>.md` and `<name>.tex` under out_dir."""
+def write_table(
+    frame: pl.DataFrame, out_dir: Path, name: str, caption: str, display: pl.DataFrame | None = None
+) -> tuple[Path, Path, Path]:
+    """Write `<name>.csv` (frame) and `<name>.md`, `<name>.tex` (display, else frame) under out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
     csv, md, tex = (out_dir / f"{name}.{ext}" for ext in ("csv", "md", "tex"))
     frame.write_csv(csv, float_precision=None)
-    md.write_text(f"**{caption}**\n\n" + to_markdown(frame), encoding="utf-8")
-    tex.write_text(to_latex(frame, caption), encoding="utf-8")
+    shown = frame if display is None else display
+    md.write_text(f"**{caption}**\n\n" + to_markdown(shown), encoding="utf-8")
+    tex.write_text(to_latex(shown, caption), encoding="utf-8")
     return csv, md, tex

@@ -2,8 +2,9 @@
 
 `build_all_tables` reads the warehouse once (read-only), draws every bootstrap resample once from
 the seed, computes every estimate and interval, writes them to `intervals` (replacing rows of the
-same keys) and, given an output folder, each table as CSV, Markdown and LaTeX. The same warehouse
-and seed give identical numbers.
+same keys) and, given an output folder, each table as CSV (tidy numbers), Markdown and LaTeX (the
+paper-facing tables in the paper's cell style, `analysis.paper_style`). The same warehouse and seed
+give identical numbers.
 
 Run as `python -m analysis.tables --db results.duckdb --out DIR [--replicates N] [--seed S]`.
 """
@@ -22,6 +23,7 @@ from analysis.effects import effect_rows
 from analysis.estimands import draw_resamples
 from analysis.funnel import funnel_table
 from analysis.matching import matching_rows, path_table, select_matching_taus, selection_table
+from analysis.paper_style import PAPER_CELLS
 from analysis.qualitative import pick_decision_change, qualitative_table
 from analysis.render import write_table
 from analysis.sanity import forecast_sanity_table
@@ -151,7 +153,8 @@ def build_all_tables(
     }
     if out_dir is not None:
         for name, frame in tables.items():
-            write_table(frame, Path(out_dir), name, CAPTIONS[name])
+            display = PAPER_CELLS[name](frame) if name in PAPER_CELLS else None
+            write_table(frame, Path(out_dir), name, CAPTIONS[name], display)
     if store:
         write_intervals(db_path, intervals)
     return {**tables, "intervals": intervals}

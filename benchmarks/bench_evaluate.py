@@ -43,8 +43,10 @@ def main() -> None:
     print(f"runs {n_runs}, evaluation scenarios {n_scen}, support-dev {len(data.plan.support_dev_ids)}")
     print(f"wall time {seconds:.1f} s = {seconds / n_runs:.2f} s per run (incl. scenario dimensions)")
     print(f"rows written {rows:,d} = {rows / seconds:,.0f} rows/s")
-    print(f"per scenario-run {1e3 * per_scenario_run:.1f} ms; paper projection (12 x 1,700) "
-          f"{12 * 1700 * per_scenario_run / 60:.1f} min on {config.evaluate.workers} workers")
+    print(
+        f"per scenario-run {1e3 * per_scenario_run:.1f} ms; paper projection (12 x 1,700) "
+        f"{12 * 1700 * per_scenario_run / 60:.1f} min on {config.evaluate.workers} workers"
+    )
 
 
 if __name__ == "__main__":

@@ -52,7 +52,9 @@ def median_ms(fn, repeats: int) -> str:
 def cost_core_inputs(rng: np.random.Generator):
     t = np.arange(1, N_STEPS + 1) * 0.1
     speed = rng.uniform(0, 12, N_CAND)
-    cand_xy = np.stack([speed[:, None] * t, np.repeat(rng.uniform(-0.75, 0.75, N_CAND)[:, None], N_STEPS, 1)], -1)
+    cand_xy = np.stack(
+        [speed[:, None] * t, np.repeat(rng.uniform(-0.75, 0.75, N_CAND)[:, None], N_STEPS, 1)], -1
+    )
     cand_h = np.zeros((N_CAND, N_STEPS))
     n_tracks = 2 * N_MODES * N_ACTORS
     start = rng.uniform([-40, -40], [60, 40], (n_tracks, 1, 2))
@@ -72,7 +74,9 @@ def bench_cost_core(repeats: int, loop_pairs: int) -> None:
     print(f"cost core: {n_pairs:,} box pairs")
 
     cand_poly = shapely.polygons(box_corners_m(cand_xy, cand_h, 4.8, 2.0))  # (C, T)
-    traffic_poly = shapely.polygons(box_corners_m(traffic_xy, traffic_h, lengths[:, None], widths[:, None]))  # (N, T)
+    traffic_poly = shapely.polygons(
+        box_corners_m(traffic_xy, traffic_h, lengths[:, None], widths[:, None])
+    )  # (N, T)
 
     c_idx, n_idx, t_idx = (rng.integers(0, s, loop_pairs) for s in (N_CAND, traffic_xy.shape[0], N_STEPS))
     t0 = time.perf_counter()
@@ -133,14 +137,17 @@ def bench_scenario_run(repeats: int) -> None:
     joint, marginal = make_forecasts(scenario, rng, spread_m=3.0)
     settings = study_settings()
     n_cand = len(generate_candidates(scenario, config).candidate_ids)
-    print(f"scenario-run: {N_ACTORS} actors, {len(routes)} routes, {n_cand} candidates, {len(settings)} settings")
+    print(f"scenario-run: {N_ACTORS} actors, {len(routes)} routes, {n_cand} candidates,", end=" ")
+    print(f"{len(settings)} settings")
     print(f"  candidates only       : {median_ms(lambda: generate_candidates(scenario, config), repeats)}")
     ms = median_ms(lambda: evaluate_scenario(scenario, joint, marginal, 9.0, settings, config), repeats)
     print(f"  whole scenario-run    : {ms} (median of {repeats})")
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--loop-pairs", type=int, default=5000)
     args = parser.parse_args()

@@ -63,9 +63,13 @@ def main() -> None:
     print(f"shards written: {n_runs} (one run x {args.scenarios} scenarios x {len(settings)} settings each)")
     print(f"rows written: {rows:,} in {seconds:.2f} s -> {rows / seconds:,.0f} rows/s through write_shard")
     print(f"per shard: {rows / n_runs:,.0f} rows, {seconds / n_runs:.2f} s")
-    print(f"size on disk: {size_bytes / 2**20:.1f} MiB for {scenario_runs} scenario-runs "
-          f"({per_scenario_run / 1024:.1f} KiB per scenario-run, scenario-level rows included)")
-    print(f"projected paper scale (12 runs x 1,700 scenarios x {len(settings)} settings): {paper_bytes / 2**30:.2f} GiB")
+    print(
+        f"size on disk: {size_bytes / 2**20:.1f} MiB for {scenario_runs} scenario-runs "
+        f"({per_scenario_run / 1024:.1f} KiB per scenario-run, scenario-level rows included)"
+    )
+    print(
+        f"projected paper scale (12 runs x 1,700 scenarios x {len(settings)} settings): {paper_bytes / 2**30:.2f} GiB"
+    )
 
 
 if __name__ == "__main__":

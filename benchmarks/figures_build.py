@@ -39,18 +39,24 @@ def main() -> None:
                     print(f"javascript bundle (once): {time.perf_counter() - t:.2f} s")
                 t = time.perf_counter()
                 save_chart(chart, out, name)
-                print(f"{name:20s} query+chart {t_query:.2f} s, render html/png/svg {time.perf_counter() - t:.2f} s")
+                print(
+                    f"{name:20s} query+chart {t_query:.2f} s, render html/png/svg {time.perf_counter() - t:.2f} s"
+                )
             t = time.perf_counter()
             viewers = build_scenario_viewers(con, 3)
             t_query = time.perf_counter() - t
             t = time.perf_counter()
             for k, (chart, _) in enumerate(viewers, 1):
                 save_chart(chart, out, f"scenario_viewer_{k}")
-            print(f"scenario_viewer x{len(viewers)}  query+chart {t_query:.2f} s, render {time.perf_counter() - t:.2f} s")
+            print(
+                f"scenario_viewer x{len(viewers)}  query+chart {t_query:.2f} s, render {time.perf_counter() - t:.2f} s"
+            )
         print(f"all figures: {time.perf_counter() - t0:.2f} s")
         t = time.perf_counter()
         report = build_report(db, out, tables_dir=out)  # no CSVs there: figures only
-        print(f"report.html (figures again + page): {time.perf_counter() - t:.2f} s, {report.stat().st_size / 1e6:.2f} MB")
+        print(
+            f"report.html (figures again + page): {time.perf_counter() - t:.2f} s, {report.stat().st_size / 1e6:.2f} MB"
+        )
 
 
 if __name__ == "__main__":

@@ -58,16 +58,16 @@ def pairing_comparison_chart(cells: pl.DataFrame, run_id: str = "", scenario_id:
         (pl.col("coupling") > 0).alias("nonzero"),
     )
     n_modes = data["av_mode"].n_unique()
-    axis_x = alt.X("traffic_scene:O", title="traffic scene j (0 = constant velocity)", axis=alt.Axis(labelAngle=0))
+    axis_x = alt.X(
+        "traffic_scene:O", title="traffic scene j (0 = constant velocity)", axis=alt.Axis(labelAngle=0)
+    )
     axis_y = alt.Y("av_mode:O", title="AV mode i (0 = constant velocity)")
     base = alt.Chart().encode(x=axis_x, y=axis_y)
     empty = base.mark_rect(color="#eeeeee", stroke="white", strokeWidth=1.5)
     filled = (
         base.mark_rect(stroke="white", strokeWidth=1.5)
         .encode(
-            color=alt.Color(
-                "coupling:Q", title="probability", scale=alt.Scale(scheme="blues", domainMin=0)
-            ),
+            color=alt.Color("coupling:Q", title="probability", scale=alt.Scale(scheme="blues", domainMin=0)),
             tooltip=["av_mode:O", "traffic_scene:O", alt.Tooltip("coupling:Q", format=".4f")],
         )
         .transform_filter("datum.nonzero")

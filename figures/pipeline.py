@@ -39,7 +39,10 @@ class FigureSet:
 
 
 def write_figures(
-    con: duckdb.DuckDBPyConnection, out_dir: Path, n_views: int = DEFAULT_N_VIEWS, scale: float = DEFAULT_PNG_SCALE
+    con: duckdb.DuckDBPyConnection,
+    out_dir: Path,
+    n_views: int = DEFAULT_N_VIEWS,
+    scale: float = DEFAULT_PNG_SCALE,
 ) -> FigureSet:
     """Draw every figure; one whose data the warehouse lacks is skipped with its reason, not fatal."""
     written: dict[str, dict[str, Path]] = {}
@@ -64,7 +67,9 @@ def write_figures(
     return FigureSet(written=written, skipped=skipped)
 
 
-def build_all_figures(db_path: str | Path, out_dir: str | Path, n_views: int = DEFAULT_N_VIEWS) -> dict[str, Path]:
+def build_all_figures(
+    db_path: str | Path, out_dir: str | Path, n_views: int = DEFAULT_N_VIEWS
+) -> dict[str, Path]:
     """Write every figure as HTML, PNG, SVG (and its spec) under `out_dir`; name -> HTML path.
 
     The PNG, SVG and `.vl.json` of a figure lie beside its HTML with the same stem.

@@ -14,7 +14,7 @@ import html
 import importlib
 import json
 from collections.abc import Mapping
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import polars as pl
@@ -58,10 +58,11 @@ def table_html(name: str, frame: pl.DataFrame) -> str:
     rows = []
     for row in frame.iter_rows(named=True):
         cells = "".join(
-            f'<td{" class=text" if c in text_cols else ""}>{html.escape(format_cell(v))}</td>' for c, v in row.items()
+            f"<td{' class=text' if c in text_cols else ''}>{html.escape(format_cell(v))}</td>"
+            for c, v in row.items()
         )
         rows.append(f"<tr>{cells}</tr>")
-    body = f'<table><tr>{head}</tr>{"".join(rows)}</table>'
+    body = f"<table><tr>{head}</tr>{''.join(rows)}</table>"
     title = f'<h3 id="table-{html.escape(name)}">{html.escape(name)}</h3>'
     if n_rows <= MAX_OPEN_ROWS:
         return f"{title}\n{body}"
@@ -90,12 +91,15 @@ def render_report(
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
         f"<style>{CSS}</style><script>{bundle}</script></head><body>",
         f"<h1>{html.escape(title)}</h1>",
-        f"<p>generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M UTC}; "
+        f"<p>generated {datetime.now(UTC):%Y-%m-%d %H:%M UTC}; "
         f"{len(figures.written)} figures, {len(tables)} tables</p>",
         "<h2>Figures</h2>",
     ]
     parts += [figure_html(name, paths) for name, paths in figures.written.items()]
-    parts += [f'<p class="note">{html.escape(n)} not drawn: {html.escape(r)}</p>' for n, r in figures.skipped.items()]
+    parts += [
+        f'<p class="note">{html.escape(n)} not drawn: {html.escape(r)}</p>'
+        for n, r in figures.skipped.items()
+    ]
     parts.append("<h2>Tables</h2>")
     if table_note:
         parts.append(f'<p class="note">{html.escape(table_note)}</p>')
@@ -139,7 +143,9 @@ def build_report(
     with open_warehouse(db) as con:
         figures = write_figures(con, out, n_views)
     path = out / REPORT_NAME
-    path.write_text(render_report(f"pairing-study report: {db.name}", figures, tables, note), encoding="utf-8")
+    path.write_text(
+        render_report(f"pairing-study report: {db.name}", figures, tables, note), encoding="utf-8"
+    )
     return path
 
 
@@ -148,8 +154,12 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Figures and report.html of one warehouse.")
     p.add_argument("--db", required=True, type=Path, help="results.duckdb")
     p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument("--tables", type=Path, default=None, help="folder of analysis CSV tables (skips rebuilding)")
-    p.add_argument("--replicates", type=int, default=DEFAULT_REPLICATES, help="bootstrap replicates for tables")
+    p.add_argument(
+        "--tables", type=Path, default=None, help="folder of analysis CSV tables (skips rebuilding)"
+    )
+    p.add_argument(
+        "--replicates", type=int, default=DEFAULT_REPLICATES, help="bootstrap replicates for tables"
+    )
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="bootstrap seed for tables")
     p.add_argument("--views", type=int, default=DEFAULT_N_VIEWS, help="scenario-viewer charts to draw")
     return p

@@ -26,7 +26,9 @@ def query_run_forest(
     effects = run_figure_query(con, "figure_run_forest", {"taus_m": list(taus_m)})
     intervals = query_intervals(con, "figure_run_forest_intervals", {"estimand": REGRET_ESTIMAND})
     if intervals is None or intervals.height == 0:
-        return effects.with_columns(pl.lit(None, pl.Float64).alias("lo"), pl.lit(None, pl.Float64).alias("hi"))
+        return effects.with_columns(
+            pl.lit(None, pl.Float64).alias("lo"), pl.lit(None, pl.Float64).alias("hi")
+        )
     bounds = intervals.select("run_id", "setting_id", "lo", "hi")
     return effects.join(bounds, on=["run_id", "setting_id"], how="left")
 
@@ -73,8 +75,10 @@ def run_forest_chart(runs: pl.DataFrame) -> alt.FacetChart:
         )
         layers.append(bars)
     layers.append(points)
-    note = "bars: 95% fixed-run scenario-bootstrap intervals" if has_intervals else (
-        "no fixed-run intervals in the warehouse: points only"
+    note = (
+        "bars: 95% fixed-run scenario-bootstrap intervals"
+        if has_intervals
+        else ("no fixed-run intervals in the warehouse: points only")
     )
     panels = [tau_label(t) for t in PANEL_ORDER_TAUS_M if t in set(data["tau_m"])]
     panels += [tau_label(t) for t in sorted(set(data["tau_m"])) if tau_label(t) not in panels]

@@ -23,8 +23,16 @@ DEFAULT_N_VIEWS = 3
 PANEL_PX = 380
 PAD_M = 4.0
 PICK_COLUMNS = (
-    "run_id", "train_size", "seed", "scenario_id", "route_id", "setting_id",
-    "regret_joint", "regret_control", "joint_candidate_id", "control_candidate_id",
+    "run_id",
+    "train_size",
+    "seed",
+    "scenario_id",
+    "route_id",
+    "setting_id",
+    "regret_joint",
+    "regret_control",
+    "joint_candidate_id",
+    "control_candidate_id",
 )
 POINT_COLUMNS = ("point_index", "x_m", "y_m")
 LAYERS = {  # legend entry -> colour; drawing order follows the chart's layers
@@ -66,7 +74,10 @@ def query_decision_changes(
     changes = []
     for pick in picks.iter_rows(named=True):
         ids = {"scenario_id": pick["scenario_id"], "route_id": pick["route_id"]}
-        chosen = {"joint_candidate_id": pick["joint_candidate_id"], "control_candidate_id": pick["control_candidate_id"]}
+        chosen = {
+            "joint_candidate_id": pick["joint_candidate_id"],
+            "control_candidate_id": pick["control_candidate_id"],
+        }
         changes.append(
             DecisionChange(
                 pick=pick,
@@ -83,7 +94,7 @@ def query_decision_changes(
 
 
 def square_domain_m(*frames: pl.DataFrame, pad_m: float = PAD_M) -> tuple[list[float], list[float]]:
-    """x and y domains of equal span around the points of `frames`, so one metre is one length on both."""
+    """X and y domains of equal span around the points of `frames`, so one metre is one length on both."""
     xs = pl.concat([f.select(pl.col("x_m").cast(pl.Float64)) for f in frames if f.height])["x_m"]
     ys = pl.concat([f.select(pl.col("y_m").cast(pl.Float64)) for f in frames if f.height])["y_m"]
     if xs.len() == 0:
@@ -102,11 +113,21 @@ def _panel(change: DecisionChange, arm: str, x_dom: list[float], y_dom: list[flo
     y = alt.Y("y_m:Q", title="y (m, AV frame)", scale=alt.Scale(domain=y_dom, nice=False))
     order = alt.Order("point_index:Q")
     map_data = change.map_points.with_columns(
-        pl.col("kind").replace_strict(MAP_KIND_LAYER, default="lane boundary", return_dtype=pl.String).alias("layer")
+        pl.col("kind")
+        .replace_strict(MAP_KIND_LAYER, default="lane boundary", return_dtype=pl.String)
+        .alias("layer")
     )
-    lanes = alt.Chart(map_data).mark_line(clip=True, strokeWidth=1).encode(
-        x=x, y=y, order=order, detail="element_id:N", color=_color(),
-        strokeDash=alt.condition("datum.kind == 'lane_centerline'", alt.value([4, 4]), alt.value([1, 0])),
+    lanes = (
+        alt.Chart(map_data)
+        .mark_line(clip=True, strokeWidth=1)
+        .encode(
+            x=x,
+            y=y,
+            order=order,
+            detail="element_id:N",
+            color=_color(),
+            strokeDash=alt.condition("datum.kind == 'lane_centerline'", alt.value([4, 4]), alt.value([1, 0])),
+        )
     )
     fc = change.forecast_points.with_columns(
         pl.format("{}/{}", pl.col("track_id"), pl.col("mode")).alias("path"),
@@ -114,32 +135,66 @@ def _panel(change: DecisionChange, arm: str, x_dom: list[float], y_dom: list[flo
         pl.when(pl.col("is_av")).then(pl.lit("AV mode")).otherwise(pl.lit("traffic mode")).alias("layer"),
     )
     weight_scale = alt.Scale(domain=[0, 1], range=[0.05, 1])
-    traffic = alt.Chart(fc.filter(~pl.col("is_av"))).mark_line(clip=True, strokeWidth=2).encode(
-        x=x, y=y, order=order, detail="path:N", color=_color(),
-        opacity=alt.Opacity("weight:Q", title=f"traffic weight w_m(c), {arm}", scale=weight_scale),
-        tooltip=["track_id:N", "mode:Q", alt.Tooltip("weight:Q", format=".3f")],
+    traffic = (
+        alt.Chart(fc.filter(~pl.col("is_av")))
+        .mark_line(clip=True, strokeWidth=2)
+        .encode(
+            x=x,
+            y=y,
+            order=order,
+            detail="path:N",
+            color=_color(),
+            opacity=alt.Opacity("weight:Q", title=f"traffic weight w_m(c), {arm}", scale=weight_scale),
+            tooltip=["track_id:N", "mode:Q", alt.Tooltip("weight:Q", format=".3f")],
+        )
     )
-    now = alt.Chart(fc.filter(~pl.col("is_av") & (pl.col("point_index") == 0) & (pl.col("mode") == 0))).mark_point(
-        clip=True, filled=True, size=30, shape="square"
-    ).encode(x=x, y=y, color=_color())
-    av = alt.Chart(fc.filter(pl.col("is_av"))).mark_line(clip=True, strokeWidth=2).encode(
-        x=x, y=y, order=order, detail="path:N", color=_color(),
-        opacity=alt.Opacity("p:Q", scale=weight_scale, legend=None),
-        tooltip=["mode:Q", alt.Tooltip("p:Q", format=".3f")],
+    now = (
+        alt.Chart(fc.filter(~pl.col("is_av") & (pl.col("point_index") == 0) & (pl.col("mode") == 0)))
+        .mark_point(clip=True, filled=True, size=30, shape="square")
+        .encode(x=x, y=y, color=_color())
+    )
+    av = (
+        alt.Chart(fc.filter(pl.col("is_av")))
+        .mark_line(clip=True, strokeWidth=2)
+        .encode(
+            x=x,
+            y=y,
+            order=order,
+            detail="path:N",
+            color=_color(),
+            opacity=alt.Opacity("p:Q", scale=weight_scale, legend=None),
+            tooltip=["mode:Q", alt.Tooltip("p:Q", format=".3f")],
+        )
     )
     cand = change.candidate_points.with_columns(
-        pl.when(pl.col("joint_selected")).then(pl.lit("joint selection"))
-        .when(pl.col("control_selected")).then(pl.lit("control selection"))
-        .otherwise(pl.lit("candidate")).alias("layer")
+        pl.when(pl.col("joint_selected"))
+        .then(pl.lit("joint selection"))
+        .when(pl.col("control_selected"))
+        .then(pl.lit("control selection"))
+        .otherwise(pl.lit("candidate"))
+        .alias("layer")
     )
-    others = alt.Chart(cand.filter(pl.col("layer") == "candidate")).mark_line(clip=True, strokeWidth=1).encode(
-        x=x, y=y, order=order, detail="candidate_id:N", color=_color(), tooltip=["candidate_id:N"]
+    others = (
+        alt.Chart(cand.filter(pl.col("layer") == "candidate"))
+        .mark_line(clip=True, strokeWidth=1)
+        .encode(x=x, y=y, order=order, detail="candidate_id:N", color=_color(), tooltip=["candidate_id:N"])
     )
-    selected = alt.Chart(cand.filter(pl.col("layer") != "candidate")).mark_line(
-        clip=True, strokeWidth=3.5, point=alt.OverlayMarkDef(size=25, filled=True)
-    ).encode(x=x, y=y, order=order, detail="candidate_id:N", color=_color(), tooltip=["candidate_id:N", "layer:N"])
-    title = {"joint": "Learned joint: w_m(c) at the joint's selection",
-             "control": "Product control: w_m(c) at the control's selection"}[arm]
+    selected = (
+        alt.Chart(cand.filter(pl.col("layer") != "candidate"))
+        .mark_line(clip=True, strokeWidth=3.5, point=alt.OverlayMarkDef(size=25, filled=True))
+        .encode(
+            x=x,
+            y=y,
+            order=order,
+            detail="candidate_id:N",
+            color=_color(),
+            tooltip=["candidate_id:N", "layer:N"],
+        )
+    )
+    title = {
+        "joint": "Learned joint: w_m(c) at the joint's selection",
+        "control": "Product control: w_m(c) at the control's selection",
+    }[arm]
     return alt.layer(lanes, traffic, now, av, others, selected).properties(
         width=PANEL_PX, height=PANEL_PX, title=title
     )
@@ -148,22 +203,29 @@ def _panel(change: DecisionChange, arm: str, x_dom: list[float], y_dom: list[flo
 def scenario_viewer_chart(change: DecisionChange) -> alt.HConcatChart:
     """Two equal-scale panels (joint weights | control weights) of one decision change."""
     require_columns(pl.DataFrame([change.pick]), PICK_COLUMNS, "scenario viewer")
-    for frame, name in ((change.map_points, "map"), (change.candidate_points, "candidates"),
-                        (change.forecast_points, "forecast")):
+    for frame, name in (
+        (change.map_points, "map"),
+        (change.candidate_points, "candidates"),
+        (change.forecast_points, "forecast"),
+    ):
         require_columns(frame, POINT_COLUMNS, f"scenario viewer ({name})")
     x_dom, y_dom = square_domain_m(change.candidate_points, change.forecast_points.filter(pl.col("is_av")))
     pick = change.pick
-    chart = alt.hconcat(_panel(change, "joint", x_dom, y_dom), _panel(change, "control", x_dom, y_dom)).properties(
-        title=alt.TitleParams(
-            f"Decision change: {run_label(pick['train_size'], pick['seed'])}, scenario {pick['scenario_id']}",
-            subtitle=[
-                f"route {pick['route_id']} at {pick['setting_id']}; recorded-trajectory regret "
-                f"joint {pick['regret_joint']:.3f}, control {pick['regret_control']:.3f}",
-                f"joint selects {pick['joint_candidate_id']}, control selects {pick['control_candidate_id']}; "
-                "AV-mode opacity = p_m; traffic-mode opacity = that panel's w_m(c)",
-            ],
+    chart = (
+        alt.hconcat(_panel(change, "joint", x_dom, y_dom), _panel(change, "control", x_dom, y_dom))
+        .properties(
+            title=alt.TitleParams(
+                f"Decision change: {run_label(pick['train_size'], pick['seed'])}, scenario {pick['scenario_id']}",
+                subtitle=[
+                    f"route {pick['route_id']} at {pick['setting_id']}; recorded-trajectory regret "
+                    f"joint {pick['regret_joint']:.3f}, control {pick['regret_control']:.3f}",
+                    f"joint selects {pick['joint_candidate_id']}, control selects {pick['control_candidate_id']}; "
+                    "AV-mode opacity = p_m; traffic-mode opacity = that panel's w_m(c)",
+                ],
+            )
         )
-    ).resolve_scale(opacity="independent")
+        .resolve_scale(opacity="independent")
+    )
     return configure(chart)
 
 

@@ -68,13 +68,16 @@ def regret_panel(regret: pl.DataFrame) -> alt.LayerChart:
     dodge = {size: DODGE_FACTOR ** (k - (len(sizes) - 1) / 2) for k, size in enumerate(sizes)}
     data = regret.with_columns(
         pl.col("train_size").map_elements(train_size_label, return_dtype=pl.String).alias("training"),
-        (pl.col("tau_m") * pl.col("train_size").replace_strict(dodge, return_dtype=pl.Float64)).alias("tau_shown"),
+        (pl.col("tau_m") * pl.col("train_size").replace_strict(dodge, return_dtype=pl.Float64)).alias(
+            "tau_shown"
+        ),
     )
     if "lo" not in data.columns:
         data = data.with_columns(pl.lit(None, pl.Float64).alias("lo"), pl.lit(None, pl.Float64).alias("hi"))
     has_intervals = data["lo"].is_not_null().any()
     base = alt.Chart(data).encode(
-        x=_log_tau_axis(data["tau_m"].to_list(), "tau_shown"), color=alt.Color("training:N", title="training set")
+        x=_log_tau_axis(data["tau_m"].to_list(), "tau_shown"),
+        color=alt.Color("training:N", title="training set"),
     )
     y = alt.Y("regret_diff:Q", title="regret difference (control − joint)")
     layers = [alt.Chart(data).mark_rule(color="#666666", strokeDash=[4, 3]).encode(y=alt.datum(0))]
@@ -84,15 +87,22 @@ def regret_panel(regret: pl.DataFrame) -> alt.LayerChart:
             .encode(y="lo:Q", y2="hi:Q")
             .transform_filter("isValid(datum.lo) && isValid(datum.hi)")
         )
-    layers += [base.mark_line(strokeWidth=2).encode(y=y), base.mark_point(filled=True, size=45).encode(
-        y=y, tooltip=["training:N", "tau_m:Q", alt.Tooltip("regret_diff:Q", format=".3f"), "lo:Q", "hi:Q"]
-    )]
-    methods = sorted({METHOD_LABELS.get(m, m) for m in data["method"].drop_nulls().to_list()}) if (
-        "method" in data.columns
-    ) else []
+    layers += [
+        base.mark_line(strokeWidth=2).encode(y=y),
+        base.mark_point(filled=True, size=45).encode(
+            y=y, tooltip=["training:N", "tau_m:Q", alt.Tooltip("regret_diff:Q", format=".3f"), "lo:Q", "hi:Q"]
+        ),
+    ]
+    methods = (
+        sorted({METHOD_LABELS.get(m, m) for m in data["method"].drop_nulls().to_list()})
+        if ("method" in data.columns)
+        else []
+    )
     note = f"bars: {' / '.join(methods)} 95% intervals" if has_intervals else "no intervals in the warehouse"
     return alt.layer(*layers).properties(
-        width=PANEL_WIDTH_PX, height=PANEL_HEIGHT_PX, title=alt.TitleParams("Regret contrast", subtitle=[note])
+        width=PANEL_WIDTH_PX,
+        height=PANEL_HEIGHT_PX,
+        title=alt.TitleParams("Regret contrast", subtitle=[note]),
     )
 
 
@@ -109,7 +119,9 @@ def neff_panel(neff: pl.DataFrame) -> alt.LayerChart:
         color=alt.Color("forecast:N", title="forecast", scale=arm_color_scale()),
     )
     # dash only on the lines, so the training-set legend shows dashes rather than dots
-    lines = base.mark_line(strokeWidth=2).encode(strokeDash=alt.StrokeDash("training:N", title="training set"))
+    lines = base.mark_line(strokeWidth=2).encode(
+        strokeDash=alt.StrokeDash("training:N", title="training set")
+    )
     points = base.mark_point(filled=True, size=35).encode(
         detail="training:N",
         tooltip=["forecast:N", "training:N", "tau_m:Q", alt.Tooltip("neff:Q", format=".2f")],
@@ -117,14 +129,18 @@ def neff_panel(neff: pl.DataFrame) -> alt.LayerChart:
     return alt.layer(lines, points).properties(
         width=PANEL_WIDTH_PX,
         height=PANEL_HEIGHT_PX,
-        title=alt.TitleParams("Candidate-conditioned concentration", subtitle=["N_eff = exp(entropy of w_m(c))"]),
+        title=alt.TitleParams(
+            "Candidate-conditioned concentration", subtitle=["N_eff = exp(entropy of w_m(c))"]
+        ),
     )
 
 
 def temperature_sweep_chart(sweep: TemperatureSweep) -> alt.HConcatChart:
     """The two panels side by side, colour scales independent."""
     if sweep.regret.height == 0 and sweep.neff.height == 0:
-        raise ValueError("temperature sweep: no lambda = 1 settings in run_effects or candidate_concentration")
+        raise ValueError(
+            "temperature sweep: no lambda = 1 settings in run_effects or candidate_concentration"
+        )
     chart = (
         alt.hconcat(regret_panel(sweep.regret), neff_panel(sweep.neff))
         .resolve_scale(color="independent", strokeDash="independent")

@@ -87,6 +87,9 @@ def select_traffic(
     Args:
         tracks: every track of the scenario, the AV's included (it is skipped by `av_track_id`).
         av_xy_city_m: (2,) AV position at t = 49, city frame.
+        radius_m: actors farther than this from the AV at t = 49 are left out.
+        max_actors: at most this many actors are kept, the nearest ones.
+        av_track_id: the AV's track id, never selected as traffic.
     """
     scored: list[tuple[float, str, TrackArrays]] = []
     for track in tracks:

@@ -80,7 +80,9 @@ def route_ids_of_candidates(scenario: Scenario, candidates: CandidateSet) -> np.
     route_ids = np.array([r.route_id for r in scenario.routes] + [""], dtype=object)
     index = np.asarray(candidates.route_index)
     if index.size and (index.min() < 0 or index.max() >= len(scenario.routes)):
-        raise ValueError(f"scenario {scenario.scenario_id}: candidate route_index outside 0..{len(scenario.routes) - 1}")
+        raise ValueError(
+            f"scenario {scenario.scenario_id}: candidate route_index outside 0..{len(scenario.routes) - 1}"
+        )
     return route_ids[index]
 
 
@@ -181,7 +183,9 @@ def candidate_rows(scenario: Scenario, candidates: CandidateSet) -> pa.Table:
     )
 
 
-def recorded_outcome_rows(scenario: Scenario, candidates: CandidateSet, outcomes: RecordedOutcomes) -> pa.Table:
+def recorded_outcome_rows(
+    scenario: Scenario, candidates: CandidateSet, outcomes: RecordedOutcomes
+) -> pa.Table:
     """`recorded_outcomes` rows: the (S, H, C) outcome arrays flattened, candidate fastest."""
     s, h, c = np.shape(outcomes.cost)
     ids = np.asarray(candidates.candidate_ids, dtype=object)
@@ -392,7 +396,9 @@ def run_fact_tables(
     s = scales.size
     route_ids = np.asarray([r.route_id for r in scenario.routes], dtype=object)
 
-    av_mode_distances = pa.table({**_candidate_mode_rows(run_id, sid, ids, n_modes, 1), "distance_m": _floats(distances)})
+    av_mode_distances = pa.table(
+        {**_candidate_mode_rows(run_id, sid, ids, n_modes, 1), "distance_m": _floats(distances)}
+    )
     candidate_support = pa.table(
         {
             "run_id": _repeat(run_id, c),
@@ -428,7 +434,9 @@ def run_fact_tables(
             "clearance_cost": _floats(scores.fallback_clearance_cost),
         }
     )
-    route_decisions, route_comparisons = _decision_rows(run_id, scenario, ids, scores.route_fallback, decisions)
+    route_decisions, route_comparisons = _decision_rows(
+        run_id, scenario, ids, scores.route_fallback, decisions
+    )
     return {
         "mode_probs": mode_prob_rows(run_id, sid, joint),
         "av_mode_distances": av_mode_distances,
@@ -442,7 +450,9 @@ def run_fact_tables(
     }
 
 
-def forecast_metric_rows(run_id: str, scenario_id: str, forecast_kind: str, metrics: ForecastMetrics) -> pa.Table:
+def forecast_metric_rows(
+    run_id: str, scenario_id: str, forecast_kind: str, metrics: ForecastMetrics
+) -> pa.Table:
     """The one `forecast_metrics` row of a scenario and predictor ('joint' or 'marginal')."""
     if forecast_kind not in ("joint", "marginal"):
         raise ValueError(f"forecast_kind must be 'joint' or 'marginal', got {forecast_kind!r}")

@@ -78,7 +78,10 @@ def support_statistics(tasks: Sequence[ScenarioTask], config: PlannerConfig) -> 
     """Per development scenario: the largest over candidates of the distance to the nearest AV mode."""
     out = []
     for task in tasks:
-        assert task.joint is not None
+        if task.joint is None:
+            raise ValueError(
+                f"support statistics need a joint forecast for scenario {task.scenario.scenario_id}"
+            )
         candidates = generate_candidates(task.scenario, config)
         if len(candidates.candidate_ids) == 0:
             continue
@@ -102,14 +105,22 @@ def run_fact_shard(
     failures = []
     for task in tasks:
         sc = task.scenario
-        assert task.joint is not None and task.marginal is not None
+        if task.joint is None or task.marginal is None:
+            raise ValueError(f"run facts need joint and marginal forecasts for scenario {sc.scenario_id}")
         try:
             candidates = generate_candidates(sc, config)
             scores = score_run(
-                sc, candidates, task.joint, task.marginal, support_threshold_m, config,
+                sc,
+                candidates,
+                task.joint,
+                task.marginal,
+                support_threshold_m,
+                config,
                 footprint_scales=FOOTPRINT_SCALES,
             )
-            decisions = decide(candidates, len(sc.routes), scores, task.joint.probs, settings, config, fixed_mode)
+            decisions = decide(
+                candidates, len(sc.routes), scores, task.joint.probs, settings, config, fixed_mode
+            )
             for name, table in arrow_records.run_fact_tables(
                 run_id, sc, candidates, task.joint, scores, decisions
             ).items():

@@ -80,7 +80,8 @@ def _detail_lines(record: dict[str, Any]) -> list[str]:
         f"  routes: {len(record['routes'])}",
     ]
     lines += [
-        f"    {r['route_id']}  {r['length_m']:.2f} m  {r['n_candidates']} candidates" for r in record["routes"]
+        f"    {r['route_id']}  {r['length_m']:.2f} m  {r['n_candidates']} candidates"
+        for r in record["routes"]
     ]
     return lines
 

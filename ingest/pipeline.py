@@ -16,6 +16,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ingest.errors import StudyDataError
 from ingest.evaluate import (
     ScenarioTask,
     ShardResult,
@@ -24,7 +25,6 @@ from ingest.evaluate import (
     support_statistics,
 )
 from ingest.executors import Executor, LocalExecutor
-from ingest.errors import StudyDataError
 from ingest.scenario import Scenario
 from ingest.scenario_cache import load_scenarios
 from ingest.splits import SplitPlan, check_disjoint, list_scenario_dirs, plan_splits
@@ -56,8 +56,12 @@ def prepare_data(config: StudyConfig) -> Path:
 
     root = config.data_root
     write_synthetic_world(
-        root, n_train=config.data.synth_train, n_val=config.data.synth_val, seed=config.data.synth_seed,
-        coupling=config.data.synth_coupling, workers=config.evaluate.workers,
+        root,
+        n_train=config.data.synth_train,
+        n_val=config.data.synth_val,
+        seed=config.data.synth_seed,
+        coupling=config.data.synth_coupling,
+        workers=config.evaluate.workers,
     )
     return root
 
@@ -141,14 +145,29 @@ def train_runs(
         train = [data.scenarios[i] for i in data.plan.train_ids_by_size[size]]
         for seed in seeds or config.seeds:
             for kind in ("joint", "marginal"):
-                jobs.append((config.train, kind, size, seed, train, val, config.checkpoint_path(run_id(size, seed), kind)))
+                jobs.append(
+                    (
+                        config.train,
+                        kind,
+                        size,
+                        seed,
+                        train,
+                        val,
+                        config.checkpoint_path(run_id(size, seed), kind),
+                    )
+                )
     workers = max(1, min(config.evaluate.workers, len(jobs)))
     if workers == 1:
         for job in tqdm(jobs, desc="training runs", unit="model"):
             _train_job((*job, True))
         return
     with ProcessPoolExecutor(workers) as pool:
-        for _ in tqdm(pool.map(_train_job, [(*j, False) for j in jobs]), total=len(jobs), desc="training runs", unit="model"):
+        for _ in tqdm(
+            pool.map(_train_job, [(*j, False) for j in jobs]),
+            total=len(jobs),
+            desc="training runs",
+            unit="model",
+        ):
             pass
 
 
@@ -172,7 +191,9 @@ def _scenario_task(data: StudyData, sid: str, role: str, joint=None, marginal=No
     return ScenarioTask(data.scenarios[sid], role, data.strata[sid], data.source_paths[sid], joint, marginal)
 
 
-def _write_scenario_dimensions(con, executor: Executor, config: StudyConfig, data: StudyData) -> tuple[list[str], list[str], int]:
+def _write_scenario_dimensions(
+    con, executor: Executor, config: StudyConfig, data: StudyData
+) -> tuple[list[str], list[str], int]:
     """Settings and every scenario-level table not yet stored; (usable dev ids, usable eval ids, failures)."""
     from ingest import arrow_records
     from planner.settings import study_settings
@@ -185,9 +206,21 @@ def _write_scenario_dimensions(con, executor: Executor, config: StudyConfig, dat
     known = {r[0] for r in con.execute("select scenario_id from scenarios").fetchall()}
     todo = [(sid, role) for sid, role in roles if sid not in known]
     shard_size = max(1, config.evaluate.shard_size)
-    args = [([_scenario_task(data, s, r) for s, r in chunk], config.planner) for _, chunk in _chunks(todo, shard_size)]
-    for result in tqdm(executor.map(scenario_dimension_shard, args), total=len(args), desc="scenarios", unit="shard"):
-        for name in ("scenarios", "routes", "candidates", "recorded_outcomes", "map_geometry", "candidate_paths"):
+    args = [
+        ([_scenario_task(data, s, r) for s, r in chunk], config.planner)
+        for _, chunk in _chunks(todo, shard_size)
+    ]
+    for result in tqdm(
+        executor.map(scenario_dimension_shard, args), total=len(args), desc="scenarios", unit="shard"
+    ):
+        for name in (
+            "scenarios",
+            "routes",
+            "candidates",
+            "recorded_outcomes",
+            "map_geometry",
+            "candidate_paths",
+        ):
             if name in result.tables:
                 write_dimension(con, name, result.tables[name])
         n_failed += _write_failures(con, None, result)
@@ -198,12 +231,19 @@ def _write_scenario_dimensions(con, executor: Executor, config: StudyConfig, dat
 
 
 def _done_shards(con, run: str) -> set[str]:
-    return {r[0] for r in con.execute("select shard_id from ingest_shards where run_id = ?", [run]).fetchall()}
+    return {
+        r[0] for r in con.execute("select shard_id from ingest_shards where run_id = ?", [run]).fetchall()
+    }
 
 
 def _write_run_facts(
-    con, executor: Executor, config: StudyConfig, run: str, tasks_by_shard: list[tuple[int, list[ScenarioTask]]],
-    threshold_m: float, fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
+    con,
+    executor: Executor,
+    config: StudyConfig,
+    run: str,
+    tasks_by_shard: list[tuple[int, list[ScenarioTask]]],
+    threshold_m: float,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
 ) -> int:
     """Plan every pending shard on the executor and write each as one transaction; returns failures."""
     from planner.settings import study_settings
@@ -213,7 +253,9 @@ def _write_run_facts(
     args = [(run, tasks, threshold_m, settings, config.planner, fixed_mode) for _, tasks in tasks_by_shard]
     n_failed = 0
     results = executor.map(run_fact_shard, args)
-    for (k, _), result in tqdm(zip(tasks_by_shard, results), total=len(args), desc=run, unit="shard", leave=False):
+    for (k, _), result in tqdm(
+        zip(tasks_by_shard, results, strict=True), total=len(args), desc=run, unit="shard", leave=False
+    ):
         write_shard(con, run, f"eval-{k:05d}", result.tables)
         n_failed += _write_failures(con, run, result)
     return n_failed
@@ -267,24 +309,41 @@ def evaluate_runs(
             done = _done_shards(con, run)
             if all(f"eval-{k:05d}" in done for k, _ in shards):
                 continue
-            joint_path, marginal_path = config.checkpoint_path(run, "joint"), config.checkpoint_path(run, "marginal")
+            joint_path, marginal_path = (
+                config.checkpoint_path(run, "joint"),
+                config.checkpoint_path(run, "marginal"),
+            )
             _, joint_model = load_predictor(joint_path)
             _, marginal_model = load_predictor(marginal_path)
             dev = [data.scenarios[s] for s in dev_ids]
             dev_joint = predict_joint(joint_model, dev, batch_size=batch)
-            stats = support_statistics([task(s, "support_dev", j) for s, j in zip(dev_ids, dev_joint, strict=True)], config.planner)
+            stats = support_statistics(
+                [task(s, "support_dev", j) for s, j in zip(dev_ids, dev_joint, strict=True)], config.planner
+            )
             threshold = calibrate_support_threshold(stats, coverage=config.planner.support_coverage)
-            write_dimension(con, "runs", arrow_records.run_row(
-                run_id=run, train_size=size, seed=seed, source="trained",
-                joint_checkpoint=str(joint_path), marginal_checkpoint=str(marginal_path),
-                support_threshold_m=threshold, n_params_joint=_n_params(joint_model),
-                n_params_marginal=_n_params(marginal_model), config_json=_config_json(config),
-            ))
+            write_dimension(
+                con,
+                "runs",
+                arrow_records.run_row(
+                    run_id=run,
+                    train_size=size,
+                    seed=seed,
+                    source="trained",
+                    joint_checkpoint=str(joint_path),
+                    marginal_checkpoint=str(marginal_path),
+                    support_threshold_m=threshold,
+                    n_params_joint=_n_params(joint_model),
+                    n_params_marginal=_n_params(marginal_model),
+                    config_json=_config_json(config),
+                ),
+            )
             pending = [(k, ids) for k, ids in shards if f"eval-{k:05d}" not in done]
             pending_ids = [s for _, ids in pending for s in ids]
             scen = [data.scenarios[s] for s in pending_ids]
             joint = dict(zip(pending_ids, predict_joint(joint_model, scen, batch_size=batch), strict=True))
-            marginal = dict(zip(pending_ids, predict_marginal(marginal_model, scen, batch_size=batch), strict=True))
+            marginal = dict(
+                zip(pending_ids, predict_marginal(marginal_model, scen, batch_size=batch), strict=True)
+            )
             tasks = [(k, [task(s, "evaluation", joint[s], marginal[s]) for s in ids]) for k, ids in pending]
             n_failed += _write_run_facts(con, executor, config, run, tasks, threshold)
     finally:
@@ -352,15 +411,31 @@ def evaluate_external(
             threshold = calibrate_support_threshold(
                 support_statistics(dev_tasks, config.planner), coverage=config.planner.support_coverage
             )
-            write_dimension(con, "runs", arrow_records.run_row(
-                run_id=name, train_size=train_size, seed=seed, source="external",
-                joint_checkpoint=str(forecasts_path), marginal_checkpoint=str(marginal_path) if marginal_path else None,
-                support_threshold_m=threshold, n_params_joint=None, n_params_marginal=None,
-                config_json=_config_json(config),
-            ))
+            write_dimension(
+                con,
+                "runs",
+                arrow_records.run_row(
+                    run_id=name,
+                    train_size=train_size,
+                    seed=seed,
+                    source="external",
+                    joint_checkpoint=str(forecasts_path),
+                    marginal_checkpoint=str(marginal_path) if marginal_path else None,
+                    support_threshold_m=threshold,
+                    n_params_joint=None,
+                    n_params_marginal=None,
+                    config_json=_config_json(config),
+                ),
+            )
             write_dimension(con, "run_controls", _run_control_row(name, fixed_mode))
             tasks = [
-                (k, [_scenario_task(data, s, "evaluation", forecasts.joint[s], forecasts.marginal[s]) for s in ids])
+                (
+                    k,
+                    [
+                        _scenario_task(data, s, "evaluation", forecasts.joint[s], forecasts.marginal[s])
+                        for s in ids
+                    ],
+                )
                 for k, ids in pending
             ]
             n_failed += _write_run_facts(con, executor, config, name, tasks, threshold, fixed_mode)
@@ -375,7 +450,9 @@ def evaluate_external(
 def _run_control_row(run: str, fixed_mode: int | None):
     import pyarrow as pa
 
-    return pa.table({"run_id": pa.array([run], pa.string()), "fixed_mode": pa.array([fixed_mode], pa.int32())})
+    return pa.table(
+        {"run_id": pa.array([run], pa.string()), "fixed_mode": pa.array([fixed_mode], pa.int32())}
+    )
 
 
 def _check_run_name(db_path: Path, name: str) -> None:
@@ -386,12 +463,16 @@ def _check_run_name(db_path: Path, name: str) -> None:
 
     con = connect(db_path, read_only=True)
     try:
-        exists = con.execute("select count(*) from duckdb_tables() where table_name = 'runs'").fetchall()[0][0]
+        exists = con.execute("select count(*) from duckdb_tables() where table_name = 'runs'").fetchall()[0][
+            0
+        ]
         rows = con.execute("select source from runs where run_id = ?", [name]).fetchall() if exists else []
     finally:
         con.close()
     if rows and rows[0][0] != "external":
-        raise ValueError(f"run {name!r} already exists in {db_path} as a {rows[0][0]} run; choose another --name")
+        raise ValueError(
+            f"run {name!r} already exists in {db_path} as a {rows[0][0]} run; choose another --name"
+        )
 
 
 def _n_params(model) -> int:
@@ -417,6 +498,10 @@ def run_study(config: StudyConfig) -> None:
 
     tables_dir = config.work_dir / "tables"
     figures_dir = config.work_dir / "figures"
-    build_all_tables(config.db_path, tables_dir, replicates=config.analysis.replicates, seed=config.analysis.bootstrap_seed)
+    build_all_tables(
+        config.db_path, tables_dir, replicates=config.analysis.replicates, seed=config.analysis.bootstrap_seed
+    )
     report = build_report(config.db_path, figures_dir, tables_dir=tables_dir)
-    print(f"warehouse: {config.db_path}\ntables:    {tables_dir}\nfigures:   {figures_dir}\nreport:    {report}")
+    print(
+        f"warehouse: {config.db_path}\ntables:    {tables_dir}\nfigures:   {figures_dir}\nreport:    {report}"
+    )

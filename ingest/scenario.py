@@ -72,7 +72,9 @@ class Route:
     lane_ids: tuple[int, ...]
     centerline_m: NDArrayFloat  # (P, 2), starts near the AV, evenly spaced
     length_m: float
-    lane_polygons_m: tuple[NDArrayFloat, ...]  # polygons of the lanes (and their neighbours) a candidate may occupy
+    lane_polygons_m: tuple[
+        NDArrayFloat, ...
+    ]  # polygons of the lanes (and their neighbours) a candidate may occupy
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import hashlib
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from itertools import combinations
+from itertools import combinations, pairwise
 from pathlib import Path
 
 from ingest.strata import PAPER_STRATUM_COUNTS, Stratum
@@ -36,6 +36,7 @@ def list_scenario_dirs(root: Path, partition: str) -> list[Path]:
 
 def hash_order(ids: Sequence[str], seed: int) -> list[str]:
     """Ids sorted by a seeded BLAKE2 hash of the identifier (ties cannot occur for distinct ids)."""
+
     def key(scenario_id: str) -> bytes:
         return hashlib.blake2b(f"{seed}:{scenario_id}".encode(), digest_size=16).digest()
 
@@ -148,9 +149,7 @@ def plan_splits(
         by_stratum[Stratum(val_ids_with_strata[scenario_id])].append(scenario_id)
     counts, notes = stratum_targets(n_eval, {s: len(v) for s, v in by_stratum.items()})
     if notes:
-        warnings.warn(
-            "evaluation mixture short; filled from other strata: " + "; ".join(notes), stacklevel=2
-        )
+        warnings.warn("evaluation mixture short; filled from other strata: " + "; ".join(notes), stacklevel=2)
     chosen = {scenario_id for s in Stratum for scenario_id in by_stratum[s][: counts[s]]}
     evaluation = tuple(i for i in val_order if i in chosen)
     support = tuple([i for i in val_order if i not in chosen][:n_support])
@@ -188,13 +187,11 @@ def check_disjoint(plan: SplitPlan) -> dict[str, dict[str, int]]:
     roles = role_ids(plan)
     problems = [f"{name} has duplicate ids" for name, ids in roles.items() if len(set(ids)) != len(ids)]
     sizes = sorted(plan.train_ids_by_size)
-    for small, large in zip(sizes, sizes[1:]):
+    for small, large in pairwise(sizes):
         inner, outer = plan.train_ids_by_size[small], plan.train_ids_by_size[large]
         if outer[: len(inner)] != inner:
             problems.append(f"training set {small} is not nested in training set {large}")
-    intersections = {
-        f"{a} & {b}": len(set(roles[a]) & set(roles[b])) for a, b in combinations(roles, 2)
-    }
+    intersections = {f"{a} & {b}": len(set(roles[a]) & set(roles[b])) for a, b in combinations(roles, 2)}
     problems += [f"roles {pair} share {n} ids" for pair, n in intersections.items() if n]
     if problems:
         raise ValueError("split plan violates disjointness: " + "; ".join(problems))

@@ -1,0 +1,1 @@
+"""The joint and marginal forecasters (torch), their training, inference and forecast metrics."""

@@ -130,7 +130,9 @@ def joint_loss(
     Args:
         trajectories_m: (B, 6, N, T, 2), mode 0 constant velocity.
         logits: (B, 6) scene logits.
-        target, mask, agent_mask: as in `per_agent_ade`.
+        target: (B, N, T, 2) recorded futures.
+        mask: (B, N, T) valid future steps.
+        agent_mask: (B, N) real (non-padding) agents.
         temperature_m: soft-target temperature (the paper's 1 m).
     """
     ade, agent_valid = per_agent_ade(trajectories_m, target, mask, agent_mask)
@@ -162,6 +164,10 @@ def marginal_loss(
     Args:
         trajectories_m: (B, 6, N, T, 2), mode 0 constant velocity.
         logits: (B, N, 6) per-agent logits.
+        target: (B, N, T, 2) recorded futures.
+        mask: (B, N, T) valid future steps.
+        agent_mask: (B, N) real (non-padding) agents.
+        temperature_m: soft-target temperature (the paper's 1 m).
     """
     ade, agent_valid = per_agent_ade(trajectories_m, target, mask, agent_mask)  # (B, 6, N)
     per_agent_errors = ade.transpose(1, 2)  # (B, N, 6)

@@ -134,4 +134,3 @@ def marginal_forecast_metrics(scenario: Scenario, forecast: MarginalForecast) ->
     n_traffic = forecast.traffic_xy_m.shape[0]
     per_agent += [(forecast.traffic_xy_m[a], forecast.traffic_probs[a]) for a in range(n_traffic)]
     return _scenario_row(scenario, per_agent)
-

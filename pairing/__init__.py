@@ -1,0 +1,1 @@
+"""The `pairing` command line and its study configuration."""

@@ -15,7 +15,11 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from ingest.synth.world import write_synthetic_world
 
     summary = write_synthetic_world(
-        Path(args.out), n_train=args.train, n_val=args.val, seed=args.seed, coupling=args.coupling,
+        Path(args.out),
+        n_train=args.train,
+        n_val=args.val,
+        seed=args.seed,
+        coupling=args.coupling,
         workers=args.workers,
     )
     print(summary)
@@ -61,7 +65,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     av2_root = Path(args.av2_root) if args.av2_root else None
     external = (args.name, args.marginal_forecasts, args.fixed_mode, args.train_size)
     if args.forecasts is None and any(v is not None for v in external):
-        raise ConfigError("--name, --marginal-forecasts, --fixed-mode/--no-fixed-mode and --train-size need --forecasts")
+        raise ConfigError(
+            "--name, --marginal-forecasts, --fixed-mode/--no-fixed-mode and --train-size need --forecasts"
+        )
     if args.forecasts is not None and (not args.name or args.run):
         raise ConfigError("--forecasts needs --name NAME (the new run's id) and no --run")
     fixed_mode = None if args.fixed_mode == "none" else int(args.fixed_mode or 0)
@@ -71,9 +77,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             return 0  # failures are recorded and reported; the run goes on
         try:
             evaluate_external(
-                config, Path(args.forecasts), args.name,
+                config,
+                Path(args.forecasts),
+                args.name,
                 marginal_path=Path(args.marginal_forecasts) if args.marginal_forecasts else None,
-                fixed_mode=fixed_mode, db_path=db, av2_root=av2_root, executor=executor,
+                fixed_mode=fixed_mode,
+                db_path=db,
+                av2_root=av2_root,
+                executor=executor,
                 train_size=args.train_size or EXTERNAL_TRAIN_SIZE,
             )
         except (ForecastFileError, ValueError) as exc:
@@ -86,8 +97,13 @@ def _cmd_forecasts_export(args: argparse.Namespace) -> int:
     from ingest.forecast_export import export_run_forecasts
 
     config = load_config(args.config, work_dir=args.work_dir)
-    n = export_run_forecasts(config, args.run, Path(args.out), Path(args.marginal_out) if args.marginal_out else None)
-    print(f"{n} scenarios of run {args.run} -> {args.out}" + (f" and {args.marginal_out}" if args.marginal_out else ""))
+    n = export_run_forecasts(
+        config, args.run, Path(args.out), Path(args.marginal_out) if args.marginal_out else None
+    )
+    print(
+        f"{n} scenarios of run {args.run} -> {args.out}"
+        + (f" and {args.marginal_out}" if args.marginal_out else "")
+    )
     return 0
 
 
@@ -146,17 +162,35 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--run", action="append", help="run id such as n1000-s17 (repeatable)")
             p.add_argument("--db", help="warehouse path (default: <work_dir>/results.duckdb)")
             p.add_argument("--av2-root", help="evaluate on this AV2-layout folder instead")
-            p.add_argument("--forecasts", help="external joint forecasts (Parquet, docs/forecast_contract.md)")
+            p.add_argument(
+                "--forecasts", help="external joint forecasts (Parquet, docs/forecast_contract.md)"
+            )
             p.add_argument("--name", help="run id of the external forecasts")
-            p.add_argument("--marginal-forecasts", help="external marginal forecasts for the fallback (Parquet)")
+            p.add_argument(
+                "--marginal-forecasts", help="external marginal forecasts for the fallback (Parquet)"
+            )
             fixed = p.add_mutually_exclusive_group()
-            fixed.add_argument("--fixed-mode", type=int, choices=range(6), metavar="K",
-                               help="mode the control keeps as a fixed pair (default 0)")
-            fixed.add_argument("--no-fixed-mode", dest="fixed_mode", action="store_const", const="none",
-                               help="no fixed pair: the control re-pairs all six modes")
+            fixed.add_argument(
+                "--fixed-mode",
+                type=int,
+                choices=range(6),
+                metavar="K",
+                help="mode the control keeps as a fixed pair (default 0)",
+            )
+            fixed.add_argument(
+                "--no-fixed-mode",
+                dest="fixed_mode",
+                action="store_const",
+                const="none",
+                help="no fixed pair: the control re-pairs all six modes",
+            )
             p.add_argument("--train-size", type=int, help="training size recorded for the external run")
-            p.add_argument("--executor", choices=("local", "ray"), default="local",
-                           help="where per-shard work runs (default: local process pool)")
+            p.add_argument(
+                "--executor",
+                choices=("local", "ray"),
+                default="local",
+                help="where per-shard work runs (default: local process pool)",
+            )
             p.add_argument("--address", help="Ray cluster address (with --executor ray)")
         p.set_defaults(func=func)
 

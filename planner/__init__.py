@@ -1,0 +1,1 @@
+"""The fixed candidate planner: pure numpy, reads forecasts through `models.forecast` only."""

@@ -167,8 +167,15 @@ def _select(scenario: Scenario, pool: list[dict[str, np.ndarray]], config: Plann
     n_steps = config.n_steps
     if not pool or sum(len(p["route"]) for p in pool) == 0:
         return CandidateSet(
-            (), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, n_steps, 2)),
-            np.zeros((0, n_steps)), np.zeros(0), np.zeros(0), np.zeros(0),
+            (),
+            np.zeros(0, np.int64),
+            np.zeros(0),
+            np.zeros(0),
+            np.zeros((0, n_steps, 2)),
+            np.zeros((0, n_steps)),
+            np.zeros(0),
+            np.zeros(0),
+            np.zeros(0),
         )
     cat = {k: np.concatenate([p[k] for p in pool], axis=0) for k in pool[0]}
     turn_order = np.lexsort((cat["route"], cat["priority"]))

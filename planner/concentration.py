@@ -12,7 +12,7 @@ from ingest.typing import NDArrayFloat
 
 
 def _xlogy(x: NDArrayFloat, y: NDArrayFloat) -> NDArrayFloat:
-    """x log y with 0 log anything = 0."""
+    """Elementwise x log y, with 0 log anything = 0."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(x > 0, x * np.log(np.where(x > 0, y, 1.0)), 0.0)
 
@@ -33,4 +33,6 @@ def kl_divergence(w_joint: npt.ArrayLike, w_control: npt.ArrayLike) -> NDArrayFl
 
 def total_variation(w_joint: npt.ArrayLike, w_control: npt.ArrayLike) -> NDArrayFloat:
     """Total variation distance 0.5 sum_m |w_joint - w_control| (...)."""
-    return 0.5 * np.abs(np.asarray(w_joint, dtype=np.float64) - np.asarray(w_control, dtype=np.float64)).sum(axis=-1)
+    return 0.5 * np.abs(np.asarray(w_joint, dtype=np.float64) - np.asarray(w_control, dtype=np.float64)).sum(
+        axis=-1
+    )

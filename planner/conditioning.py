@@ -22,11 +22,16 @@ from models.forecast import CONSTANT_VELOCITY_MODE
 
 
 def mean_distance_m(candidates_xy_m: npt.ArrayLike, av_modes_xy_m: npt.ArrayLike) -> NDArrayFloat:
-    """d(c, x_m): mean over the 6 s of the Euclidean distance, candidates (C, T, 2) x modes (M, T, 2) -> (C, M)."""
+    """d(c, x_m) of Eq. (4): the time mean of the Euclidean distance over the 6 s.
+
+    Candidates (C, T, 2) x AV modes (M, T, 2) -> (C, M).
+    """
     cand = np.asarray(candidates_xy_m, dtype=np.float64)
     modes = np.asarray(av_modes_xy_m, dtype=np.float64)
     if cand.shape[1:] != modes.shape[1:]:
-        raise ValueError(f"candidate and AV-mode paths differ in shape: {cand.shape[1:]} vs {modes.shape[1:]}")
+        raise ValueError(
+            f"candidate and AV-mode paths differ in shape: {cand.shape[1:]} vs {modes.shape[1:]}"
+        )
     diff = cand[:, None] - modes[None]
     return np.sqrt(np.einsum("cmtk,cmtk->cmt", diff, diff)).mean(axis=-1)
 
@@ -73,7 +78,9 @@ def collapse_control(
     learned = np.ones(len(probs), dtype=bool)
     if fixed_mode is not None:
         if not 0 <= fixed_mode < len(probs):
-            raise ValueError(f"fixed_mode must be None or a mode index in 0..{len(probs) - 1}, got {fixed_mode}")
+            raise ValueError(
+                f"fixed_mode must be None or a mode index in 0..{len(probs) - 1}, got {fixed_mode}"
+            )
         learned[fixed_mode] = False
     total_learned = probs[learned].sum()
     relative = np.where(learned, probs / total_learned if total_learned > 0 else 0.0, 0.0)  # p_j / L

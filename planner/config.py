@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ingest.scenario import ActorType
+from ingest.scenario import SAMPLE_HZ, ActorType
 from ingest.typing import NDArrayFloat, NDArrayInt
 
 # (length_m, width_m) per ActorType value, in ActorType order.
@@ -80,8 +80,8 @@ class PlannerConfig:
 
     @property
     def n_steps(self) -> int:
-        """Future steps per candidate (60 at 10 Hz over 6 s)."""
-        return int(round(self.horizon_s * 10.0))
+        """Future steps per candidate (60 at SAMPLE_HZ = 10 Hz over 6 s)."""
+        return int(round(self.horizon_s * SAMPLE_HZ))
 
     def actor_dims_m(self, actor_type: NDArrayInt) -> tuple[NDArrayFloat, NDArrayFloat]:
         """(length_m (A,), width_m (A,)) of traffic footprints by ActorType at unit scale."""

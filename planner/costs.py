@@ -14,7 +14,9 @@ from ingest.typing import NDArrayFloat
 from planner.config import PlannerConfig
 
 
-def closest_separation_m(separation_m: npt.ArrayLike, actor_valid: npt.ArrayLike | None = None) -> NDArrayFloat:
+def closest_separation_m(
+    separation_m: npt.ArrayLike, actor_valid: npt.ArrayLike | None = None
+) -> NDArrayFloat:
     """Per-time minimum over actors (..., A, T) -> (..., T) of the separation; +inf with no valid actor.
 
     `actor_valid` (A, T) or broadcastable masks actor/time pairs without a state (recorded futures).
@@ -54,7 +56,7 @@ def comfort_term(
     lateral_accel_mps2: npt.ArrayLike,
     config: PlannerConfig,
 ) -> NDArrayFloat:
-    """mean (a/4)^2 + mean (j/6)^2 + mean (a_lat/4)^2 over the time axis (last) -> (...)."""
+    """Comfort term: mean (a/4)^2 + mean (j/6)^2 + mean (a_lat/4)^2 over the time axis (last) -> (...)."""
     a = np.asarray(accel_mps2, dtype=np.float64) / config.comfort_accel_scale_mps2
     j = np.asarray(jerk_mps3, dtype=np.float64) / config.comfort_jerk_scale_mps3
     lat = np.asarray(lateral_accel_mps2, dtype=np.float64) / config.comfort_lateral_scale_mps2

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ingest.scenario import Scenario
-from models.forecast import JointForecast, MarginalForecast
+from models.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForecast
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
 from planner.outcomes import score_recorded_outcomes
@@ -39,16 +39,18 @@ def evaluate_scenario(
     config: PlannerConfig,
     candidates: CandidateSet | None = None,
     outcomes: RecordedOutcomes | None = None,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
 ) -> ScenarioEvaluation:
     """Candidates, recorded outcomes, run scores and per-setting decisions of one scenario-run.
 
     The recorded futures enter only `score_recorded_outcomes`, which runs after (and independently
-    of) every selection.
+    of) every selection. `fixed_mode` is the control's fixed pair (None: all modes re-paired), as in
+    `planner.selection.decide`.
     """
     if candidates is None:
         candidates = generate_candidates(scenario, config)
     scores = score_run(scenario, candidates, joint, marginal, support_threshold_m, config, FOOTPRINT_SCALES)
-    decisions = decide(candidates, len(scenario.routes), scores, joint.probs, settings, config)
+    decisions = decide(candidates, len(scenario.routes), scores, joint.probs, settings, config, fixed_mode)
     if outcomes is None:
         outcomes = score_recorded_outcomes(scenario, candidates, config, FOOTPRINT_SCALES, OUTCOME_HORIZONS_S)
     return ScenarioEvaluation(candidates, outcomes, scores, decisions)

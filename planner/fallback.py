@@ -23,7 +23,9 @@ from planner.costs import clearance_penalty
 
 def _check_probs(probs: NDArrayFloat, n_actors: int, n_modes: int) -> None:
     if probs.shape != (n_actors, n_modes):
-        raise ValueError(f"marginal probabilities must be (A, M) = ({n_actors}, {n_modes}), got {probs.shape}")
+        raise ValueError(
+            f"marginal probabilities must be (A, M) = ({n_actors}, {n_modes}), got {probs.shape}"
+        )
     if np.any(probs < 0):
         raise ValueError("marginal probabilities must be non-negative")
 

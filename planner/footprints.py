@@ -32,7 +32,9 @@ def predicted_traffic_tracks(
     xy = np.asarray(traffic_xy_m, dtype=np.float64)
     n_actors = scenario.n_traffic
     if xy.ndim != 4 or xy.shape[actor_axis] != n_actors:
-        raise ValueError(f"forecast has shape {xy.shape}; expected {n_actors} traffic actors on axis {actor_axis}")
+        raise ValueError(
+            f"forecast has shape {xy.shape}; expected {n_actors} traffic actors on axis {actor_axis}"
+        )
     shape = [1, 1]
     shape[actor_axis] = n_actors
     start_xy = scenario.history_xy_m[1:, CURRENT_STEP].reshape(*shape, 2)
@@ -42,7 +44,9 @@ def predicted_traffic_tracks(
     length_m = np.broadcast_to(length_m.reshape(shape), xy.shape[:2])
     width_m = np.broadcast_to(width_m.reshape(shape), xy.shape[:2])
     n_steps = xy.shape[2]
-    return box_tracks(xy.reshape(-1, n_steps, 2), heading.reshape(-1, n_steps), length_m.reshape(-1), width_m.reshape(-1))
+    return box_tracks(
+        xy.reshape(-1, n_steps, 2), heading.reshape(-1, n_steps), length_m.reshape(-1), width_m.reshape(-1)
+    )
 
 
 def recorded_traffic_tracks(scenario: Scenario, config: PlannerConfig) -> BoxTracks:

@@ -102,7 +102,9 @@ def box_tracks(
     center = np.asarray(center_xy_m, dtype=np.float64)
     heading = np.asarray(heading_rad, dtype=np.float64)
     if center.ndim != 3 or center.shape[-1] != 2 or heading.shape != center.shape[:2]:
-        raise ValueError(f"box tracks need centers (N, T, 2) and headings (N, T); got {center.shape}, {heading.shape}")
+        raise ValueError(
+            f"box tracks need centers (N, T, 2) and headings (N, T); got {center.shape}, {heading.shape}"
+        )
     n = center.shape[0]
     length = np.broadcast_to(np.asarray(length_m, dtype=np.float64), (n,))
     width = np.broadcast_to(np.asarray(width_m, dtype=np.float64), (n,))
@@ -118,7 +120,9 @@ def box_tracks(
 
 def concat_tracks(parts: Sequence[BoxTracks]) -> BoxTracks:
     """Stack several BoxTracks along the track axis."""
-    return BoxTracks(*(np.concatenate([getattr(p, f) for p in parts], axis=0) for f in BoxTracks.__dataclass_fields__))
+    return BoxTracks(
+        *(np.concatenate([getattr(p, f) for p in parts], axis=0) for f in BoxTracks.__dataclass_fields__)
+    )
 
 
 def sat_separation_m(
@@ -184,8 +188,10 @@ def sat_separation_m(
     return out
 
 
-def _abs_dot(u: np.ndarray, v: np.ndarray, cu: np.ndarray, cv: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> None:
-    """out = |u cu + v cv| with broadcasting, in place."""
+def _abs_dot(
+    u: np.ndarray, v: np.ndarray, cu: np.ndarray, cv: np.ndarray, out: np.ndarray, tmp: np.ndarray
+) -> None:
+    """In place: out = |u cu + v cv| with broadcasting."""
     np.multiply(u, cu, out=out)
     np.multiply(v, cv, out=tmp)
     np.add(out, tmp, out=out)
@@ -193,9 +199,15 @@ def _abs_dot(u: np.ndarray, v: np.ndarray, cu: np.ndarray, cv: np.ndarray, out: 
 
 
 def _radius(
-    own: np.ndarray, hl: np.ndarray, hw: np.ndarray, c1: np.ndarray, c2: np.ndarray, out: np.ndarray, tmp: np.ndarray
+    own: np.ndarray,
+    hl: np.ndarray,
+    hw: np.ndarray,
+    c1: np.ndarray,
+    c2: np.ndarray,
+    out: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
-    """out = own + hl c1 + hw c2 (half extents projected on one axis), in place."""
+    """In place: out = own + hl c1 + hw c2 (half extents projected on one axis)."""
     np.multiply(c1, hl, out=out)
     np.multiply(c2, hw, out=tmp)
     np.add(out, tmp, out=out)
@@ -268,8 +280,18 @@ def sat_separation_near_m(
     cd = np.abs(ac * bc + asn * bs)
     sd = np.abs(ac * bs - asn * bc)
     ahl, ahw, bhl, bhw = a.half_length_m[i], a.half_width_m[i], b.half_length_m[j], b.half_width_m[j]
-    proj = (np.abs(dx * ac + dy * asn), np.abs(dy * ac - dx * asn), np.abs(dx * bc + dy * bs), np.abs(dy * bc - dx * bs))
-    rad = (ahl + bhl * cd + bhw * sd, ahw + bhl * sd + bhw * cd, bhl + ahl * cd + ahw * sd, bhw + ahl * sd + ahw * cd)
+    proj = (
+        np.abs(dx * ac + dy * asn),
+        np.abs(dy * ac - dx * asn),
+        np.abs(dx * bc + dy * bs),
+        np.abs(dy * bc - dx * bs),
+    )
+    rad = (
+        ahl + bhl * cd + bhw * sd,
+        ahw + bhl * sd + bhw * cd,
+        bhl + ahl * cd + ahw * sd,
+        bhw + ahl * sd + ahw * cd,
+    )
     flat_out = out.reshape(len(scale_arr), -1)
     for k, s in enumerate(scale_arr):
         sep = proj[0] - s * rad[0]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ingest.frame import wrap_angle_rad
 from ingest.scenario import STEP_S
 from ingest.typing import NDArrayFloat
 
@@ -34,12 +35,9 @@ class Kinematics:
     heading_rad: NDArrayFloat
 
 
-def wrap_angle_rad(angle_rad: npt.ArrayLike) -> NDArrayFloat:
-    """Angles wrapped to [-pi, pi)."""
-    return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def trajectory_kinematics(xy_m: npt.ArrayLike, start_heading_rad: float, step_s: float = STEP_S) -> Kinematics:
+def trajectory_kinematics(
+    xy_m: npt.ArrayLike, start_heading_rad: float, step_s: float = STEP_S
+) -> Kinematics:
     """Kinematics of trajectories (N, T + 1, 2) whose first point is the observed position."""
     xy = np.asarray(xy_m, dtype=np.float64)
     steps = np.diff(xy, axis=1)  # (N, T, 2)

@@ -14,15 +14,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from ingest.scenario import SAMPLE_HZ, Scenario
+from ingest.typing import NDArrayFloat, NDArrayInt
 from planner.config import PlannerConfig
 from planner.costs import clearance_term, closest_separation_m, collision_term, total_cost
 from planner.footprints import candidate_tracks, recorded_traffic_tracks
 from planner.geometry import sat_separation_near_m
 from planner.records import CandidateSet, RecordedOutcomes
+from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S
 
 
-def route_regret(cost: np.ndarray, route_index: np.ndarray) -> np.ndarray:
-    """cost (..., C) minus the minimum cost over candidates on the same route (..., C)."""
+def route_regret(cost: NDArrayFloat, route_index: NDArrayInt) -> NDArrayFloat:
+    """Regret: cost (..., C) minus the minimum cost over candidates on the same route (..., C); C may be 0."""
     best = np.full(cost.shape[:-1] + (int(route_index.max(initial=-1)) + 1,), np.inf)
     for r in np.unique(route_index):
         best[..., r] = cost[..., route_index == r].min(axis=-1)
@@ -33,8 +35,8 @@ def score_recorded_outcomes(
     scenario: Scenario,
     candidates: CandidateSet,
     config: PlannerConfig,
-    footprint_scales: Sequence[float] = (0.8, 1.0, 1.2),
-    horizons_s: Sequence[float] = (2.0, 4.0, 6.0),
+    footprint_scales: Sequence[float] = FOOTPRINT_SCALES,
+    horizons_s: Sequence[float] = OUTCOME_HORIZONS_S,
 ) -> RecordedOutcomes:
     """Overlap, clearance term, cost and regret (S, H, C) of every candidate against recorded traffic."""
     scales = np.asarray(footprint_scales, dtype=np.float64)
@@ -46,7 +48,9 @@ def score_recorded_outcomes(
     valid = scenario.future_valid[1:, : config.n_steps]
     if scenario.n_traffic and n_cand:
         sep = sat_separation_near_m(
-            candidate_tracks(candidates, config), recorded_traffic_tracks(scenario, config), scales,
+            candidate_tracks(candidates, config),
+            recorded_traffic_tracks(scenario, config),
+            scales,
             config.clearance_margin_m,
         )
         closest = closest_separation_m(sep, valid)  # (S, C, T)
@@ -54,12 +58,14 @@ def score_recorded_outcomes(
         closest = np.full((len(scales), n_cand, config.n_steps), np.inf)
     overlap = np.stack([collision_term(closest[..., :n]) for n in steps], axis=1) > 0  # (S, H, C)
     clearance = np.stack([clearance_term(closest[..., :n], config.clearance_margin_m) for n in steps], axis=1)
-    cost = total_cost(overlap.astype(np.float64), clearance, candidates.progress_cost, candidates.comfort_cost, config)
+    cost = total_cost(
+        overlap.astype(np.float64), clearance, candidates.progress_cost, candidates.comfort_cost, config
+    )
     return RecordedOutcomes(
         footprint_scales=scales,
         horizons_s=horizons,
         overlap=overlap,
         clearance_cost=clearance,
         cost=cost,
-        regret=route_regret(cost, candidates.route_index) if n_cand else cost.copy(),
+        regret=route_regret(cost, candidates.route_index),
     )

@@ -21,6 +21,8 @@ from planner.fallback import expected_clearance_term, expected_collision
 from planner.footprints import candidate_tracks, predicted_traffic_tracks
 from planner.geometry import concat_tracks, sat_separation_near_m
 from planner.records import CandidateSet, RunScores
+from planner.settings import FOOTPRINT_SCALES
+from planner.support import supported as within_support
 
 
 def route_fallback(route_index: np.ndarray, supported: np.ndarray, n_routes: int) -> np.ndarray:
@@ -37,24 +39,35 @@ def score_run(
     marginal: MarginalForecast,
     support_threshold_m: float,
     config: PlannerConfig,
-    footprint_scales: Sequence[float] = (0.8, 1.0, 1.2),
+    footprint_scales: Sequence[float] = FOOTPRINT_SCALES,
 ) -> RunScores:
     """Score every candidate against both forecasts at every footprint scale."""
     scales = np.asarray(footprint_scales, dtype=np.float64)
     n_cand, n_actors, n_steps = len(candidates.candidate_ids), scenario.n_traffic, config.n_steps
-    if joint.traffic_xy_m.shape[:2] != (N_MODES, n_actors) or marginal.traffic_xy_m.shape[:2] != (n_actors, N_MODES):
+    if joint.traffic_xy_m.shape[:2] != (N_MODES, n_actors) or marginal.traffic_xy_m.shape[:2] != (
+        n_actors,
+        N_MODES,
+    ):
         raise ValueError(
             f"scenario {scenario.scenario_id}: forecasts do not match {n_actors} traffic actors "
             f"(joint {joint.traffic_xy_m.shape}, marginal {marginal.traffic_xy_m.shape})"
         )
     distance = mean_distance_m(candidates.xy_m, joint.av_xy_m) if n_cand else np.zeros((0, N_MODES))
-    supported = distance.min(axis=1, initial=np.inf) <= support_threshold_m
+    supported = within_support(distance.min(axis=1, initial=np.inf), support_threshold_m)
     fallback = route_fallback(candidates.route_index, supported, len(scenario.routes))
     shape_scm = (len(scales), n_cand, N_MODES)
     if n_actors == 0 or n_cand == 0:
         zeros = np.zeros(shape_scm)
-        return RunScores(scales, distance, supported, fallback, zeros, zeros.copy(),
-                         np.zeros(shape_scm[:2]), np.zeros(shape_scm[:2]))
+        return RunScores(
+            scales,
+            distance,
+            supported,
+            fallback,
+            zeros,
+            zeros.copy(),
+            np.zeros(shape_scm[:2]),
+            np.zeros(shape_scm[:2]),
+        )
     tracks = concat_tracks(
         [
             predicted_traffic_tracks(scenario, joint.traffic_xy_m, actor_axis=1, config=config),
@@ -62,7 +75,9 @@ def score_run(
         ]
     )
     # Only separations inside the clearance margin matter to any cost term.
-    sep = sat_separation_near_m(candidate_tracks(candidates, config), tracks, scales, config.clearance_margin_m)
+    sep = sat_separation_near_m(
+        candidate_tracks(candidates, config), tracks, scales, config.clearance_margin_m
+    )
     n_joint = N_MODES * n_actors
     closest = sep[:, :, :n_joint].reshape(len(scales), n_cand, N_MODES, n_actors, n_steps).min(axis=3)
     per_mode = sep[:, :, n_joint:].reshape(len(scales), n_cand, n_actors, N_MODES, n_steps)
@@ -75,5 +90,7 @@ def score_run(
         traffic_collision=collision_term(closest),
         traffic_clearance_cost=clearance_term(closest, config.clearance_margin_m),
         fallback_collision=expected_collision(per_mode.min(axis=-1) <= 0, probs),
-        fallback_clearance_cost=expected_clearance_term(np.maximum(per_mode, 0), probs, config.clearance_margin_m),
+        fallback_clearance_cost=expected_clearance_term(
+            np.maximum(per_mode, 0), probs, config.clearance_margin_m
+        ),
     )

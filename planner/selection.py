@@ -78,10 +78,14 @@ def decide(
         p, scores.av_mode_distance_m, tau[:, None, None, None], lam[:, :, None, None], fixed_mode=fixed_mode
     )
     weights = np.broadcast_to(weights, (n_set, 2, n_cand, N_MODES))
-    per_scene = traffic_cost(scores.traffic_collision, scores.traffic_clearance_cost, config)[scale]  # (T, C, M)
+    per_scene = traffic_cost(scores.traffic_collision, scores.traffic_clearance_cost, config)[
+        scale
+    ]  # (T, C, M)
     plan = config.progress_weight * candidates.progress_cost + config.comfort_weight * candidates.comfort_cost
     candidate_cost = np.einsum("tacm,tcm->tac", weights, per_scene) + plan
-    fallback_cost = traffic_cost(scores.fallback_collision, scores.fallback_clearance_cost, config)[scale] + plan
+    fallback_cost = (
+        traffic_cost(scores.fallback_collision, scores.fallback_clearance_cost, config)[scale] + plan
+    )
     on_fallback = scores.route_fallback[candidates.route_index]  # (C,)
     offline_cost = np.where(on_fallback, fallback_cost[:, None, :], candidate_cost)
 

@@ -20,14 +20,14 @@ from planner.records import CandidateSet
 
 
 def candidate_min_distance_m(candidates: CandidateSet, joint: JointForecast) -> NDArrayFloat:
-    """min over the six AV modes of d(c, x_m) -> (C,)."""
+    """Min over the six AV modes of d(c, x_m) -> (C,)."""
     if len(candidates.candidate_ids) == 0:
         return np.zeros(0)
     return mean_distance_m(candidates.xy_m, joint.av_xy_m).min(axis=1)
 
 
 def scenario_support_statistic(min_distance_m: npt.ArrayLike) -> float:
-    """max over candidates of the min-over-modes distance; 0 for a scenario without candidates."""
+    """Max over candidates of the min-over-modes distance; 0 for a scenario without candidates."""
     d = np.asarray(min_distance_m, dtype=np.float64)
     return float(d.max()) if d.size else 0.0
 

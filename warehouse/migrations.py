@@ -91,7 +91,9 @@ def _view_comment(sql_text: str) -> str:
 def _views_current(con: duckdb.DuckDBPyConnection) -> bool:
     """True when every view exists and was created from its file's current text."""
     stored = dict(con.execute("select view_name, sql_text from schema_views").fetchall())
-    existing = {r[0] for r in con.execute("select view_name from duckdb_views() where not internal").fetchall()}
+    existing = {
+        r[0] for r in con.execute("select view_name from duckdb_views() where not internal").fetchall()
+    }
     return all(name in existing and stored.get(name) == load_sql(f"views/{name}.sql") for name in VIEW_ORDER)
 
 

@@ -72,7 +72,9 @@ def conditioned_weights(
     normalizer = (fixed + learned)[..., None]
     joint = pk / normalizer
     lam = coupling_lambda[:, None, None]
-    relative = np.divide(p[:, 1:], learned_p[:, None], out=np.zeros_like(p[:, 1:]), where=learned_p[:, None] > 0)
+    relative = np.divide(
+        p[:, 1:], learned_p[:, None], out=np.zeros_like(p[:, 1:]), where=learned_p[:, None] > 0
+    )
     control = np.empty_like(pk)
     control[..., 0] = fixed
     control[..., 1:] = (1 - lam) * pk[..., 1:] + lam * relative[None] * learned[..., None]
@@ -87,7 +89,9 @@ def _segment_argmin(cost: np.ndarray, starts: np.ndarray, route_of: np.ndarray) 
     return np.minimum.reduceat(masked, starts, axis=1)
 
 
-def _rank_changed(joint: np.ndarray, control: np.ndarray, starts: np.ndarray, route_of: np.ndarray) -> np.ndarray:
+def _rank_changed(
+    joint: np.ndarray, control: np.ndarray, starts: np.ndarray, route_of: np.ndarray
+) -> np.ndarray:
     """(X, C) costs of both arms -> (X, R) whether the (cost, candidate id) order within a route differs."""
     index = np.arange(joint.shape[1])
     out = np.empty((joint.shape[0], starts.size), dtype=bool)
@@ -139,7 +143,9 @@ class _World:
         }
 
 
-def _dimension_tables(world: _World, rng: np.random.Generator, scales: np.ndarray, horizons: np.ndarray) -> dict[str, pa.Table]:
+def _dimension_tables(
+    world: _World, rng: np.random.Generator, scales: np.ndarray, horizons: np.ndarray
+) -> dict[str, pa.Table]:
     n, r, c = world.n, world.route_scenario.size, world.cand_route.size
     scenarios = pa.table(
         {
@@ -178,7 +184,9 @@ def _dimension_tables(world: _World, rng: np.random.Generator, scales: np.ndarra
     s, h = scales.size, horizons.size
     latent = rng.uniform(0, 1, c)
     overlap = latent[None, None] < 0.12 * scales[:, None, None] * (horizons[None, :, None] / 6.0)
-    clearance = rng.uniform(0, 0.3, c)[None, None] * scales[:, None, None] * np.sqrt(horizons[None, :, None] / 6.0)
+    clearance = (
+        rng.uniform(0, 0.3, c)[None, None] * scales[:, None, None] * np.sqrt(horizons[None, :, None] / 6.0)
+    )
     cost = 100 * overlap + 10 * clearance + (world.progress_cost + world.comfort_cost)[None, None]
     route_min = np.minimum.reduceat(cost, world.route_starts, axis=2)[..., world.cand_route]
     keys = world.keys()
@@ -196,9 +204,21 @@ def _dimension_tables(world: _World, rng: np.random.Generator, scales: np.ndarra
     )
     path_t = np.arange(7.0)
     speed = rng.uniform(3, 15, c)
-    xy = np.stack([speed[:, None] * path_t, world.offset_m[:, None] + 0.1 * world.route_local[world.cand_route][:, None] * path_t**2], axis=-1)
+    xy = np.stack(
+        [
+            speed[:, None] * path_t,
+            world.offset_m[:, None] + 0.1 * world.route_local[world.cand_route][:, None] * path_t**2,
+        ],
+        axis=-1,
+    )
     candidate_paths = pa.table({**keys, "xy_m": _fixed_lists(xy.reshape(c, -1))})
-    lane_xy = np.stack([np.linspace(-20, 80, 8)[None].repeat(2 * n, 0), np.repeat([[-1.8], [1.8]], n, 1).reshape(-1, 1).repeat(8, 1)], -1)
+    lane_xy = np.stack(
+        [
+            np.linspace(-20, 80, 8)[None].repeat(2 * n, 0),
+            np.repeat([[-1.8], [1.8]], n, 1).reshape(-1, 1).repeat(8, 1),
+        ],
+        -1,
+    )
     map_geometry = pa.table(
         {
             "scenario_id": _strings(world.scenario_ids, np.tile(np.arange(n), 2)),
@@ -265,7 +285,8 @@ def _run_tables(
     sel = _segment_argmin(offline.reshape(2 * t, c), world.route_starts, world.cand_route).reshape(t, 2, r)
     diff = expected[:, 1] - expected[:, 0]
     cost_changed = (
-        np.maximum.reduceat(diff, world.route_starts, axis=1) - np.minimum.reduceat(diff, world.route_starts, axis=1)
+        np.maximum.reduceat(diff, world.route_starts, axis=1)
+        - np.minimum.reduceat(diff, world.route_starts, axis=1)
     ) > 1e-12
     rank_changed = _rank_changed(expected[:, 0], expected[:, 1], world.route_starts, world.cand_route)
 
@@ -290,7 +311,12 @@ def _run_tables(
         }
     )
     tables["av_mode_distances"] = pa.table(
-        {"run_id": run(c * N_MODES), **mode_keys, "mode": pa.array(np.tile(np.arange(N_MODES, dtype=np.int32), c)), "distance_m": pa.array(distance.ravel())}
+        {
+            "run_id": run(c * N_MODES),
+            **mode_keys,
+            "mode": pa.array(np.tile(np.arange(N_MODES, dtype=np.int32), c)),
+            "distance_m": pa.array(distance.ravel()),
+        }
     )
     tables["candidate_support"] = pa.table(
         {"run_id": run(c), **keys, "min_distance_m": pa.array(min_distance), "supported": pa.array(supported)}
@@ -367,16 +393,20 @@ def _run_tables(
     heading = rng.normal(0, 0.3, (path_rows, 1))
     speed = rng.uniform(0, 15, (path_rows, 1))
     start = rng.normal(0, 15, (path_rows, 2))
-    start[:: n_tracks] = 0.0  # the AV starts at the origin of its frame
+    start[::n_tracks] = 0.0  # the AV starts at the origin of its frame
     times = np.arange(7.0)[None]
-    xy = np.stack([start[:, :1] + speed * times * np.cos(heading), start[:, 1:] + speed * times * np.sin(heading)], -1)
+    xy = np.stack(
+        [start[:, :1] + speed * times * np.cos(heading), start[:, 1:] + speed * times * np.sin(heading)], -1
+    )
     tables["forecast_paths"] = pa.table(
         {
             "run_id": run(path_rows),
             "scenario_id": _strings(world.scenario_ids, np.repeat(np.arange(n), N_MODES * n_tracks)),
             "forecast": _strings(("joint",), np.zeros(path_rows, np.int64)),
             "mode": pa.array(np.tile(np.repeat(np.arange(N_MODES, dtype=np.int32), n_tracks), n)),
-            "track_id": _strings(("AV",) + tuple(str(k) for k in range(1, n_tracks)), np.tile(np.arange(n_tracks), n * N_MODES)),
+            "track_id": _strings(
+                ("AV",) + tuple(str(k) for k in range(1, n_tracks)), np.tile(np.arange(n_tracks), n * N_MODES)
+            ),
             "xy_m": _fixed_lists(xy.reshape(path_rows, -1)),
         }
     )

@@ -49,15 +49,22 @@ _SETTING = ("settings", ("setting_id",), ("setting_id",))
 _RUN = ("runs", ("run_id",), ("run_id",))
 # Large facts carry no index (it would multiply the file size); the writer enforces their key and
 # references instead: table -> (key columns, ((referenced table, referenced columns, own columns), ...)).
-UNINDEXED_FACTS: dict[str, tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]]] = {
+UNINDEXED_FACTS: dict[
+    str, tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...]]
+] = {
     "av_mode_distances": (("run_id", "scenario_id", "candidate_id", "mode"), (_RUN, _CANDIDATE)),
     "candidate_support": (("run_id", "scenario_id", "candidate_id"), (_RUN, _CANDIDATE)),
-    "traffic_costs": (("run_id", "scenario_id", "candidate_id", "mode", "footprint_scale"), (_RUN, _CANDIDATE)),
+    "traffic_costs": (
+        ("run_id", "scenario_id", "candidate_id", "mode", "footprint_scale"),
+        (_RUN, _CANDIDATE),
+    ),
     "fallback_costs": (("run_id", "scenario_id", "candidate_id", "footprint_scale"), (_RUN, _CANDIDATE)),
     "route_decisions": (
         ("run_id", "scenario_id", "route_id", "setting_id", "arm"),
         (
-            _RUN, _ROUTE, _SETTING,
+            _RUN,
+            _ROUTE,
+            _SETTING,
             ("candidates", ("scenario_id", "candidate_id"), ("scenario_id", "preselected_candidate_id")),
             ("candidates", ("scenario_id", "candidate_id"), ("scenario_id", "selected_candidate_id")),
         ),
@@ -166,11 +173,15 @@ def _check_scenario_runs_have_probs(tables: Mapping[str, pa.Table]) -> None:
     with_probs = set()
     if "mode_probs" in tables:
         probs = tables["mode_probs"]
-        with_probs = set(zip(probs.column("run_id").to_pylist(), probs.column("scenario_id").to_pylist(), strict=True))
+        with_probs = set(
+            zip(probs.column("run_id").to_pylist(), probs.column("scenario_id").to_pylist(), strict=True)
+        )
     for name in UNINDEXED_FACTS:
         if name in tables and tables[name].num_rows:
             pairs = tables[name].group_by(["run_id", "scenario_id"]).aggregate([])
-            found = set(zip(pairs.column("run_id").to_pylist(), pairs.column("scenario_id").to_pylist(), strict=True))
+            found = set(
+                zip(pairs.column("run_id").to_pylist(), pairs.column("scenario_id").to_pylist(), strict=True)
+            )
             orphan = found - with_probs
             if orphan:
                 raise WarehouseError(
@@ -270,7 +281,9 @@ def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) 
     return int(con.execute(f"select count(*) from {table}").fetchall()[0][0] - before)
 
 
-def record_failure(con: duckdb.DuckDBPyConnection, run_id: str, scenario_id: str, stage: str, reason: str) -> bool:
+def record_failure(
+    con: duckdb.DuckDBPyConnection, run_id: str, scenario_id: str, stage: str, reason: str
+) -> bool:
     """Record that `scenario_id` failed at `stage`; False when that failure was already recorded."""
     rows = con.execute(
         "insert or ignore into failures (run_id, scenario_id, stage, reason, recorded_at) "

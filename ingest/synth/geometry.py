@@ -5,6 +5,8 @@ All polylines are (P, 2) float arrays in metres; arc lengths are cumulative from
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 
 from ingest.typing import NDArrayFloat
@@ -21,7 +23,9 @@ def resample(polyline_m: NDArrayFloat, spacing_m: float) -> NDArrayFloat:
     s_m = arc_length_m(polyline_m)
     n_points = max(int(np.ceil(s_m[-1] / spacing_m)) + 1, 2)
     s_new = np.linspace(0.0, s_m[-1], n_points)
-    return np.stack([np.interp(s_new, s_m, polyline_m[:, 0]), np.interp(s_new, s_m, polyline_m[:, 1])], axis=1)
+    return np.stack(
+        [np.interp(s_new, s_m, polyline_m[:, 0]), np.interp(s_new, s_m, polyline_m[:, 1])], axis=1
+    )
 
 
 def tangents(polyline_m: NDArrayFloat) -> NDArrayFloat:
@@ -41,14 +45,18 @@ def offset(polyline_m: NDArrayFloat, lateral_m: float) -> NDArrayFloat:
     return polyline_m + lateral_m * left_normals(polyline_m)
 
 
-def straight(start_m: NDArrayFloat, heading_rad: float, length_m: float, spacing_m: float = 10.0) -> NDArrayFloat:
+def straight(
+    start_m: NDArrayFloat, heading_rad: float, length_m: float, spacing_m: float = 10.0
+) -> NDArrayFloat:
     """(P, 2) straight polyline from `start_m` along `heading_rad`."""
     n_points = max(int(np.ceil(length_m / spacing_m)) + 1, 2)
     s_m = np.linspace(0.0, length_m, n_points)
     return start_m[None, :] + s_m[:, None] * np.array([np.cos(heading_rad), np.sin(heading_rad)])[None, :]
 
 
-def arc(start_m: NDArrayFloat, heading_rad: float, length_m: float, radius_m: float, spacing_m: float = 5.0) -> NDArrayFloat:
+def arc(
+    start_m: NDArrayFloat, heading_rad: float, length_m: float, radius_m: float, spacing_m: float = 5.0
+) -> NDArrayFloat:
     """(P, 2) circular arc; positive `radius_m` bends left, negative bends right."""
     n_points = max(int(np.ceil(length_m / spacing_m)) + 1, 2)
     s_m = np.linspace(0.0, length_m, n_points)
@@ -59,7 +67,11 @@ def arc(start_m: NDArrayFloat, heading_rad: float, length_m: float, radius_m: fl
 
 
 def cubic_bezier(
-    start_m: NDArrayFloat, start_heading_rad: float, end_m: NDArrayFloat, end_heading_rad: float, spacing_m: float = 2.0
+    start_m: NDArrayFloat,
+    start_heading_rad: float,
+    end_m: NDArrayFloat,
+    end_heading_rad: float,
+    spacing_m: float = 2.0,
 ) -> NDArrayFloat:
     """(P, 2) smooth connector between two lane ends, tangent to both (turns through an intersection)."""
     chord_m = float(np.hypot(*(end_m - start_m)))
@@ -77,11 +89,13 @@ def split_by_length(polyline_m: NDArrayFloat, piece_lengths_m: list[float]) -> l
     cuts = np.concatenate([[0.0], np.cumsum(piece_lengths_m)])
     cuts[-1] = s_m[-1]
     pieces = []
-    for a_m, b_m in zip(cuts[:-1], cuts[1:]):
+    for a_m, b_m in pairwise(cuts):
         inside = (s_m > a_m + 0.05) & (s_m < b_m - 0.05)  # no near-duplicate points at the cuts
         s_piece = np.concatenate([[a_m], s_m[inside], [b_m]])
         pieces.append(
-            np.stack([np.interp(s_piece, s_m, polyline_m[:, 0]), np.interp(s_piece, s_m, polyline_m[:, 1])], axis=1)
+            np.stack(
+                [np.interp(s_piece, s_m, polyline_m[:, 0]), np.interp(s_piece, s_m, polyline_m[:, 1])], axis=1
+            )
         )
     return pieces
 

@@ -47,7 +47,9 @@ def _track_id_maker(rng: np.random.Generator):
     return make
 
 
-def record_tracks(sim: SimResult, is_vehicle: NDArrayBool, rng: np.random.Generator) -> tuple[list[RecordedTrack], str]:
+def record_tracks(
+    sim: SimResult, is_vehicle: NDArrayBool, rng: np.random.Generator
+) -> tuple[list[RecordedTrack], str]:
     """Cut each agent's ground truth into recorded tracks; returns (tracks, focal track id)."""
     n = sim.xy_m.shape[0]
     distance_m = np.hypot(*(sim.xy_m - sim.xy_m[:1]).transpose(2, 0, 1))  # (N, T)
@@ -77,7 +79,7 @@ def record_tracks(sim: SimResult, is_vehicle: NDArrayBool, rng: np.random.Genera
             pieces.append(np.flatnonzero(seen[:cut]))
             if rng.random() < REACQUIRE_SHARE:
                 gap = int(rng.integers(5, 25))
-                pieces.append(np.flatnonzero(seen[cut + gap:]) + cut + gap)
+                pieces.append(np.flatnonzero(seen[cut + gap :]) + cut + gap)
         else:
             pieces.append(np.flatnonzero(seen))
         for k, steps in enumerate(pieces):

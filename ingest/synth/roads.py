@@ -8,6 +8,7 @@ predecessor ids like AV2 lane segments; turns through a junction are separate `i
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import numpy as np
 
@@ -94,9 +95,17 @@ class RoadNetwork:
             return points_m @ rot.T + translation_m
 
         lanes = tuple(
-            LaneSpec(**{**{k: v for k, v in lane.__dict__.items() if k != "length_m"}, "centerline_m": move(lane.centerline_m)}) for lane in self.lanes
+            LaneSpec(
+                **{
+                    **{k: v for k, v in lane.__dict__.items() if k != "length_m"},
+                    "centerline_m": move(lane.centerline_m),
+                }
+            )
+            for lane in self.lanes
         )
-        crosswalks = tuple(Crosswalk(c.crosswalk_id, move(c.edge1_m), move(c.edge2_m)) for c in self.crosswalks)
+        crosswalks = tuple(
+            Crosswalk(c.crosswalk_id, move(c.edge1_m), move(c.edge2_m)) for c in self.crosswalks
+        )
         areas = tuple(move(a) for a in self.drivable_areas_m)
         return RoadNetwork(self.layout, lanes, crosswalks, areas, self.av_chains, self.entry_chains)
 
@@ -115,13 +124,29 @@ class _LaneGraphBuilder:
         self._next_id += int(self._rng.integers(1, 40))
         return self._next_id
 
-    def add_lane(self, centerline_m: NDArrayFloat, width_m: float, *, is_intersection: bool = False,
-                 lane_type: str = "VEHICLE", left_mark: str = "NONE", right_mark: str = "NONE") -> int:
+    def add_lane(
+        self,
+        centerline_m: NDArrayFloat,
+        width_m: float,
+        *,
+        is_intersection: bool = False,
+        lane_type: str = "VEHICLE",
+        left_mark: str = "NONE",
+        right_mark: str = "NONE",
+    ) -> int:
         lane_id = self.new_id()
         self._lanes[lane_id] = dict(
-            lane_id=lane_id, centerline_m=centerline_m, width_m=width_m, is_intersection=is_intersection,
-            lane_type=lane_type, successors=[], predecessors=[], left_neighbor_id=None, right_neighbor_id=None,
-            left_mark_type=left_mark, right_mark_type=right_mark,
+            lane_id=lane_id,
+            centerline_m=centerline_m,
+            width_m=width_m,
+            is_intersection=is_intersection,
+            lane_type=lane_type,
+            successors=[],
+            predecessors=[],
+            left_neighbor_id=None,
+            right_neighbor_id=None,
+            left_mark_type=left_mark,
+            right_mark_type=right_mark,
         )
         return lane_id
 
@@ -146,20 +171,29 @@ class _LaneGraphBuilder:
         weights = self._rng.uniform(0.6, 1.4, n_pieces)
         return np.cumsum(weights)[:-1] / weights.sum()
 
-    def add_chain(self, centerline_m: NDArrayFloat, fractions: NDArrayFloat, width_m: float, *,
-                  lane_type: str = "VEHICLE", left_mark: str = "NONE", right_mark: str = "NONE") -> list[int]:
+    def add_chain(
+        self,
+        centerline_m: NDArrayFloat,
+        fractions: NDArrayFloat,
+        width_m: float,
+        *,
+        lane_type: str = "VEHICLE",
+        left_mark: str = "NONE",
+        right_mark: str = "NONE",
+    ) -> list[int]:
         total_m = geo.arc_length_m(centerline_m)[-1]
         pieces_m = np.diff(np.concatenate([[0.0], fractions * total_m, [total_m]])).tolist()
         ids = [
             self.add_lane(piece, width_m, lane_type=lane_type, left_mark=left_mark, right_mark=right_mark)
             for piece in geo.split_by_length(centerline_m, pieces_m)
         ]
-        for a, b in zip(ids[:-1], ids[1:]):
+        for a, b in pairwise(ids):
             self.link(a, b)
         return ids
 
-    def add_carriageway(self, center_m: NDArrayFloat, n_forward: int, n_backward: int, *,
-                        bike_lanes: bool = False) -> tuple[list[list[int]], list[list[int]]]:
+    def add_carriageway(
+        self, center_m: NDArrayFloat, n_forward: int, n_backward: int, *, bike_lanes: bool = False
+    ) -> tuple[list[list[int]], list[list[int]]]:
         """Lanes both ways along a road centre line; returns chains (innermost first) per direction.
 
         Forward lanes run along `center_m` on its right; backward lanes run against it on its left.
@@ -167,33 +201,54 @@ class _LaneGraphBuilder:
         fractions = self.piece_fractions(float(geo.arc_length_m(center_m)[-1]))
         reversed_center_m = center_m[::-1].copy()
         chains: tuple[list[list[int]], list[list[int]]] = ([], [])
-        for direction, (base_m, n_lanes) in enumerate(((center_m, n_forward), (reversed_center_m, n_backward))):
+        for direction, (base_m, n_lanes) in enumerate(
+            ((center_m, n_forward), (reversed_center_m, n_backward))
+        ):
             for i in range(n_lanes):
                 left_mark = "DOUBLE_SOLID_YELLOW" if i == 0 else "DASHED_WHITE"
                 right_mark = "SOLID_WHITE" if i == n_lanes - 1 else "DASHED_WHITE"
                 lane_m = geo.offset(base_m, -(i + 0.5) * LANE_WIDTH_M)
-                chains[direction].append(self.add_chain(lane_m, fractions, LANE_WIDTH_M,
-                                                        left_mark=left_mark, right_mark=right_mark))
+                chains[direction].append(
+                    self.add_chain(
+                        lane_m, fractions, LANE_WIDTH_M, left_mark=left_mark, right_mark=right_mark
+                    )
+                )
             if bike_lanes and n_lanes > 0:
                 bike_m = geo.offset(base_m, -(n_lanes * LANE_WIDTH_M + 0.5 * BIKE_LANE_WIDTH_M))
-                chains[direction].append(self.add_chain(bike_m, fractions, BIKE_LANE_WIDTH_M, lane_type="BIKE",
-                                                        left_mark="SOLID_WHITE", right_mark="NONE"))
-            for inner, outer in zip(chains[direction][:-1], chains[direction][1:]):
-                for left_id, right_id in zip(inner, outer):
+                chains[direction].append(
+                    self.add_chain(
+                        bike_m,
+                        fractions,
+                        BIKE_LANE_WIDTH_M,
+                        lane_type="BIKE",
+                        left_mark="SOLID_WHITE",
+                        right_mark="NONE",
+                    )
+                )
+            for inner, outer in pairwise(chains[direction]):
+                for left_id, right_id in zip(inner, outer, strict=True):
                     self.set_neighbors(left_id, right_id)
         half_width_m = n_forward * LANE_WIDTH_M + (BIKE_LANE_WIDTH_M if bike_lanes else 0.0)
         half_back_m = n_backward * LANE_WIDTH_M + (BIKE_LANE_WIDTH_M if bike_lanes else 0.0)
-        area_m = np.concatenate([geo.offset(center_m, -half_width_m), geo.offset(center_m, half_back_m)[::-1]])
+        area_m = np.concatenate(
+            [geo.offset(center_m, -half_width_m), geo.offset(center_m, half_back_m)[::-1]]
+        )
         self.drivable_areas_m.append(area_m)
         return chains
 
-    def add_crosswalk(self, center_m: NDArrayFloat, heading_rad: float, half_span_m: float, depth_m: float = 3.0) -> None:
+    def add_crosswalk(
+        self, center_m: NDArrayFloat, heading_rad: float, half_span_m: float, depth_m: float = 3.0
+    ) -> None:
         """A crossing centred on `center_m` across a road running along `heading_rad`."""
         along = np.array([np.cos(heading_rad), np.sin(heading_rad)])
         across = np.array([-along[1], along[0]])
         edges = [
-            np.stack([center_m + k * 0.5 * depth_m * along - half_span_m * across,
-                      center_m + k * 0.5 * depth_m * along + half_span_m * across])
+            np.stack(
+                [
+                    center_m + k * 0.5 * depth_m * along - half_span_m * across,
+                    center_m + k * 0.5 * depth_m * along + half_span_m * across,
+                ]
+            )
             for k in (-1.0, 1.0)
         ]
         self.crosswalks.append(Crosswalk(self.new_id(), edges[0], edges[1]))
@@ -203,8 +258,14 @@ class _LaneGraphBuilder:
             LaneSpec(**{**d, "successors": tuple(d["successors"]), "predecessors": tuple(d["predecessors"])})
             for d in self._lanes.values()
         )
-        return RoadNetwork(layout, lanes, tuple(self.crosswalks), tuple(self.drivable_areas_m),
-                           tuple(tuple(c) for c in av_chains), tuple(tuple(c) for c in entry_chains))
+        return RoadNetwork(
+            layout,
+            lanes,
+            tuple(self.crosswalks),
+            tuple(self.drivable_areas_m),
+            tuple(tuple(c) for c in av_chains),
+            tuple(tuple(c) for c in entry_chains),
+        )
 
 
 def build_junction(rng: np.random.Generator, n_arms: int, lanes_per_direction: int) -> RoadNetwork:
@@ -267,11 +328,19 @@ def build_fork(rng: np.random.Generator, with_crosswalk: bool) -> RoadNetwork:
     exit_angle_rad = -np.deg2rad(rng.uniform(20.0, 35.0))
     bend_m = geo.arc(start_m, 0.0, 60.0 * abs(exit_angle_rad), -60.0)
     ramp_m = np.concatenate([bend_m, geo.straight(bend_m[-1], exit_angle_rad, 180.0)[1:]])
-    ramp = builder.add_chain(ramp_m, builder.piece_fractions(float(geo.arc_length_m(ramp_m)[-1])), LANE_WIDTH_M,
-                             left_mark="NONE", right_mark="SOLID_WHITE")
+    ramp = builder.add_chain(
+        ramp_m,
+        builder.piece_fractions(float(geo.arc_length_m(ramp_m)[-1])),
+        LANE_WIDTH_M,
+        left_mark="NONE",
+        right_mark="SOLID_WHITE",
+    )
     builder.link(split_id, ramp[0])
-    builder.drivable_areas_m.append(np.concatenate([geo.offset(ramp_m, -0.5 * LANE_WIDTH_M),
-                                                    geo.offset(ramp_m, 0.5 * LANE_WIDTH_M)[::-1]]))
+    builder.drivable_areas_m.append(
+        np.concatenate(
+            [geo.offset(ramp_m, -0.5 * LANE_WIDTH_M), geo.offset(ramp_m, 0.5 * LANE_WIDTH_M)[::-1]]
+        )
+    )
     if with_crosswalk:
         x_m = float(rng.uniform(-45.0, -12.0))
         builder.add_crosswalk(np.array([x_m, 0.0]), 0.0, 2 * LANE_WIDTH_M + 1.0)
@@ -279,7 +348,9 @@ def build_fork(rng: np.random.Generator, with_crosswalk: bool) -> RoadNetwork:
     return builder.freeze("fork", [outer[: split + 1]], entry_chains)
 
 
-def build_single_road(rng: np.random.Generator, curved: bool, with_crosswalk: bool, bike_lanes: bool) -> RoadNetwork:
+def build_single_road(
+    rng: np.random.Generator, curved: bool, with_crosswalk: bool, bike_lanes: bool
+) -> RoadNetwork:
     """One lane each way, straight or a gentle curve, optional bike lanes and a mid-block crosswalk."""
     builder = _LaneGraphBuilder(rng)
     length_m = 2 * ARM_LENGTH_M

@@ -43,7 +43,11 @@ def to_city_frame(scene: Scene, sim: SimResult) -> SimResult:
 
 
 def build_scenario(
-    scene: Scene, sim_city: SimResult, tracks: list[RecordedTrack], focal_id: str, scenario_id: str,
+    scene: Scene,
+    sim_city: SimResult,
+    tracks: list[RecordedTrack],
+    focal_id: str,
+    scenario_id: str,
     rng: np.random.Generator,
 ) -> ArgoverseScenario:
     """The av2 record: one `Track` per recorded track plus the static objects."""
@@ -55,8 +59,13 @@ def build_scenario(
     for track in tracks:
         a = track.agent
         states = [
-            ObjectState(bool(t < N_OBSERVED), int(t), (float(xy[a, t, 0]), float(xy[a, t, 1])), float(heading[a, t]),
-                        (float(vel[a, t, 0]), float(vel[a, t, 1])))
+            ObjectState(
+                bool(t < N_OBSERVED),
+                int(t),
+                (float(xy[a, t, 0]), float(xy[a, t, 1])),
+                float(heading[a, t]),
+                (float(vel[a, t, 0]), float(vel[a, t, 1])),
+            )
             for t in track.steps.tolist()
         ]
         av2_tracks.append(Track(track.track_id, states, ObjectType(kinds[a]), TrackCategory(track.category)))
@@ -65,9 +74,19 @@ def build_scenario(
         x, y = np.round(np.array([[c, -s], [s, c]]) @ obj.xy_m + scene.translation_m, 4)
         start = int(rng.integers(0, 90))
         steps = range(start, int(rng.integers(start + 5, N_STEPS + 1)))
-        states = [ObjectState(t < N_OBSERVED, t, (float(x), float(y)), round(obj.heading_rad + scene.rotation_rad, 5),
-                              (0.0, 0.0)) for t in steps]
-        av2_tracks.append(Track(f"static-{k}", states, ObjectType(obj.object_type), TrackCategory.TRACK_FRAGMENT))
+        states = [
+            ObjectState(
+                t < N_OBSERVED,
+                t,
+                (float(x), float(y)),
+                round(obj.heading_rad + scene.rotation_rad, 5),
+                (0.0, 0.0),
+            )
+            for t in steps
+        ]
+        av2_tracks.append(
+            Track(f"static-{k}", states, ObjectType(obj.object_type), TrackCategory.TRACK_FRAGMENT)
+        )
     start_ns = int(rng.integers(315_900_000, 316_500_000)) * 1_000_000_000
     slice_id = "-".join(f"{int(v):x}" for v in rng.integers(0, 2**31, 2))
     return ArgoverseScenario(
@@ -87,22 +106,37 @@ def scenario_frame(scenario: ArgoverseScenario) -> pd.DataFrame:
     av2 builds one DataFrame per track column by column, which costs ~0.2 s per scenario under
     pandas 3; this builds the same columns (names, order, dtypes) at once. A test checks equality.
     """
-    rows = [(s.observed, track.track_id, track.object_type.value, track.category.value, s.timestep,
-             s.position[0], s.position[1], s.heading, s.velocity[0], s.velocity[1])
-            for track in scenario.tracks for s in track.object_states]
-    columns = list(zip(*rows))
-    frame = pd.DataFrame({
-        "observed": np.array(columns[0], dtype=bool),
-        "track_id": pd.array(columns[1], dtype="str"),
-        "object_type": pd.array(columns[2], dtype="str"),
-        "object_category": np.array(columns[3], dtype=np.int64),
-        "timestep": np.array(columns[4], dtype=np.int64),
-        "position_x": np.array(columns[5], dtype=np.float64),
-        "position_y": np.array(columns[6], dtype=np.float64),
-        "heading": np.array(columns[7], dtype=np.float64),
-        "velocity_x": np.array(columns[8], dtype=np.float64),
-        "velocity_y": np.array(columns[9], dtype=np.float64),
-    })
+    rows = [
+        (
+            s.observed,
+            track.track_id,
+            track.object_type.value,
+            track.category.value,
+            s.timestep,
+            s.position[0],
+            s.position[1],
+            s.heading,
+            s.velocity[0],
+            s.velocity[1],
+        )
+        for track in scenario.tracks
+        for s in track.object_states
+    ]
+    columns = list(zip(*rows, strict=True))
+    frame = pd.DataFrame(
+        {
+            "observed": np.array(columns[0], dtype=bool),
+            "track_id": pd.array(columns[1], dtype="str"),
+            "object_type": pd.array(columns[2], dtype="str"),
+            "object_category": np.array(columns[3], dtype=np.int64),
+            "timestep": np.array(columns[4], dtype=np.int64),
+            "position_x": np.array(columns[5], dtype=np.float64),
+            "position_y": np.array(columns[6], dtype=np.float64),
+            "heading": np.array(columns[7], dtype=np.float64),
+            "velocity_x": np.array(columns[8], dtype=np.float64),
+            "velocity_y": np.array(columns[9], dtype=np.float64),
+        }
+    )
     frame["scenario_id"] = scenario.scenario_id
     frame["start_timestamp"] = scenario.timestamps_ns[0]
     frame["end_timestamp"] = scenario.timestamps_ns[-1]

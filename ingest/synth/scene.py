@@ -19,8 +19,20 @@ from ingest.synth.traffic import PATH_SPACING_M, AgentPlan
 from ingest.typing import NDArrayFloat
 
 OBSERVED_S = 4.9  # t = 49 after t = 0
-LAYOUT_SHARES = {"four_way": 0.34, "t_junction": 0.22, "fork": 0.13, "single_straight": 0.19, "single_curved": 0.12}
-CONFLICT_SHARE = {"four_way": 0.58, "t_junction": 0.58, "fork": 0.5, "single_straight": 0.4, "single_curved": 0.4}
+LAYOUT_SHARES = {
+    "four_way": 0.34,
+    "t_junction": 0.22,
+    "fork": 0.13,
+    "single_straight": 0.19,
+    "single_curved": 0.12,
+}
+CONFLICT_SHARE = {
+    "four_way": 0.58,
+    "t_junction": 0.58,
+    "fork": 0.5,
+    "single_straight": 0.4,
+    "single_curved": 0.4,
+}
 FAR_JUNCTION_SHARE = 0.15  # AV more than 50 m before the junction at t = 49
 CITIES = ("synth-harbor", "synth-mesa", "synth-ridge")
 STATIC_TYPES = ("static", "background", "construction", "riderless_bicycle")
@@ -60,7 +72,9 @@ def lane_path(network: RoadNetwork, lane_ids: list[int]) -> tuple[NDArrayFloat, 
     return geo.resample(np.concatenate(pieces), PATH_SPACING_M), tuple(offsets)
 
 
-def random_route(network: RoadNetwork, start: list[int], min_length_m: float, rng: np.random.Generator) -> list[int]:
+def random_route(
+    network: RoadNetwork, start: list[int], min_length_m: float, rng: np.random.Generator
+) -> list[int]:
     """Extend a lane chain along random successors until it is `min_length_m` long or the map ends."""
     route = list(start)
     length_m = sum(network.lane_by_id[i].length_m for i in route)
@@ -84,22 +98,41 @@ class _Placer:
     def free(self, xy_m: NDArrayFloat, radius_m: float) -> bool:
         return all(np.hypot(*(xy_m - p)) > max(r, radius_m) for p, r in self._taken)
 
-    def vehicle(self, route: list[int], s0_m: float, speed_mps: float, *, kind: str = "vehicle",
-                held: bool = False, lateral_m: float = 0.0, force: bool = False) -> AgentPlan | None:
+    def vehicle(
+        self,
+        route: list[int],
+        s0_m: float,
+        speed_mps: float,
+        *,
+        kind: str = "vehicle",
+        held: bool = False,
+        lateral_m: float = 0.0,
+        force: bool = False,
+    ) -> AgentPlan | None:
         path_m, offsets = lane_path(self.network, route)
         s0_m = float(np.clip(s0_m, 0.0, (len(path_m) - 1) * PATH_SPACING_M - 1.0))
         xy = path_m[int(s0_m / PATH_SPACING_M)]
         radius_m = 14.0 if kind == "bus" else (4.0 if kind in ("cyclist", "motorcyclist") else 8.0)
         if not force and not self.free(xy, radius_m):
             return None
-        plan = AgentPlan(kind, path_m, tuple(route), offsets, s0_m, 0.0 if held else speed_mps,
-                         speed_mps * float(self.rng.uniform(0.95, 1.12)), lateral_m, held)
+        plan = AgentPlan(
+            kind,
+            path_m,
+            tuple(route),
+            offsets,
+            s0_m,
+            0.0 if held else speed_mps,
+            speed_mps * float(self.rng.uniform(0.95, 1.12)),
+            lateral_m,
+            held,
+        )
         self._taken.append((xy, radius_m))
         self.plans.append(plan)
         return plan
 
-    def pedestrian(self, walk_line_m: NDArrayFloat, progress_at_49_m: float, speed_mps: float, *,
-                   held: bool = False) -> AgentPlan:
+    def pedestrian(
+        self, walk_line_m: NDArrayFloat, progress_at_49_m: float, speed_mps: float, *, held: bool = False
+    ) -> AgentPlan:
         """A pedestrian on a crossing line, extended onto the pavement so walkers can start early."""
         direction = walk_line_m[1] - walk_line_m[0]
         length_m = float(np.hypot(*direction))
@@ -107,9 +140,20 @@ class _Placer:
         lead_in_m = 10.0
         start_m = walk_line_m[0] - lead_in_m * direction
         path_m = geo.resample(np.stack([start_m, walk_line_m[1] + 3.0 * direction]), PATH_SPACING_M)
-        s0_m = float(np.clip(lead_in_m + progress_at_49_m - (0.0 if held else speed_mps * OBSERVED_S), 0.0, None))
-        plan = AgentPlan("pedestrian", path_m, (), (), s0_m, 0.0 if held else speed_mps, speed_mps,
-                         float(self.rng.uniform(-0.8, 0.8)), held)
+        s0_m = float(
+            np.clip(lead_in_m + progress_at_49_m - (0.0 if held else speed_mps * OBSERVED_S), 0.0, None)
+        )
+        plan = AgentPlan(
+            "pedestrian",
+            path_m,
+            (),
+            (),
+            s0_m,
+            0.0 if held else speed_mps,
+            speed_mps,
+            float(self.rng.uniform(-0.8, 0.8)),
+            held,
+        )
         self.plans.append(plan)
         return plan
 
@@ -126,8 +170,9 @@ def _build_network(layout: str, rng: np.random.Generator, conflict: bool) -> Roa
     if layout == "fork":
         return roads.build_fork(rng, with_crosswalk=conflict or rng.random() < 0.3)
     curved = layout == "single_curved"
-    return roads.build_single_road(rng, curved, with_crosswalk=conflict or rng.random() < 0.3,
-                                   bike_lanes=rng.random() < 0.5)
+    return roads.build_single_road(
+        rng, curved, with_crosswalk=conflict or rng.random() < 0.3, bike_lanes=rng.random() < 0.5
+    )
 
 
 def compose_scene(rng: np.random.Generator) -> Scene:
@@ -155,16 +200,32 @@ def compose_scene(rng: np.random.Generator) -> Scene:
 
     # --- traffic sharing the AV's approach: a leader and followers
     if rng.random() < 0.6:
-        placer.vehicle(random_route(network, av_chain[:1], 450.0, rng), av.s0_m + rng.uniform(18.0, 45.0),
-                       av_speed * rng.uniform(0.9, 1.1))
+        placer.vehicle(
+            random_route(network, av_chain[:1], 450.0, rng),
+            av.s0_m + rng.uniform(18.0, 45.0),
+            av_speed * rng.uniform(0.9, 1.1),
+        )
     for k in range(int(rng.integers(0, 3))):
-        placer.vehicle(random_route(network, av_chain[:1], 450.0, rng), av.s0_m - 12.0 * (k + 1) - rng.uniform(0, 8),
-                       av_speed * rng.uniform(0.9, 1.05))
+        placer.vehicle(
+            random_route(network, av_chain[:1], 450.0, rng),
+            av.s0_m - 12.0 * (k + 1) - rng.uniform(0, 8),
+            av_speed * rng.uniform(0.9, 1.05),
+        )
 
-    other_chains = [c for c in network.entry_chains if c[0] != av_chain[0]
-                    and network.lane_by_id[c[0]].lane_type == "VEHICLE"]
-    av_arm_chains = [c for c in other_chains if np.hypot(*(network.lane_by_id[c[-1]].centerline_m[-1]
-                     - network.lane_by_id[av_chain[-1]].centerline_m[-1])) < 12.0 and junction]
+    other_chains = [
+        c
+        for c in network.entry_chains
+        if c[0] != av_chain[0] and network.lane_by_id[c[0]].lane_type == "VEHICLE"
+    ]
+    av_arm_chains = [
+        c
+        for c in other_chains
+        if np.hypot(
+            *(network.lane_by_id[c[-1]].centerline_m[-1] - network.lane_by_id[av_chain[-1]].centerline_m[-1])
+        )
+        < 12.0
+        and junction
+    ]
     cross_chains = [c for c in other_chains if c not in av_arm_chains]
 
     if conflict and junction:
@@ -177,8 +238,11 @@ def compose_scene(rng: np.random.Generator) -> Scene:
             lead = placer.vehicle(route, _chain_length_m(network, chain) - speed * arrive_s, speed)
             if lead is not None:
                 for k in range(int(rng.integers(0, 3))):
-                    placer.vehicle(random_route(network, list(chain), 400.0, rng),
-                                   lead.s0_m - 12.0 * (k + 1) - rng.uniform(0, 10), speed)
+                    placer.vehicle(
+                        random_route(network, list(chain), 400.0, rng),
+                        lead.s0_m - 12.0 * (k + 1) - rng.uniform(0, 10),
+                        speed,
+                    )
     elif junction:
         # red light for the cross street: queues standing at the stop line
         for chain in cross_chains:
@@ -195,7 +259,9 @@ def compose_scene(rng: np.random.Generator) -> Scene:
                 placer.vehicle(route, rng.uniform(0.0, 25.0), speed)
                 placer.vehicle(route, rng.uniform(40.0, 70.0), speed)
                 if rng.random() < 0.8:
-                    placer.vehicle(route, _chain_length_m(network, chain) + 45.0 + rng.uniform(0.0, 60.0), speed)
+                    placer.vehicle(
+                        route, _chain_length_m(network, chain) + 45.0 + rng.uniform(0.0, 60.0), speed
+                    )
             else:
                 for _ in range(int(rng.integers(1, 4))):
                     placer.vehicle(route, rng.uniform(0.0, 300.0), speed)
@@ -228,25 +294,41 @@ def compose_scene(rng: np.random.Generator) -> Scene:
                 placer.plans.append(AgentPlan("vehicle", path_m, (), (), 2.0, 0.0, 0.0, 0.0, True))
         else:
             walk = np.stack([kerb - normal * 2.0 - 15.0 * tangent, kerb - normal * 2.0 + 15.0 * tangent])
-            placer.pedestrian(walk if rng.random() < 0.5 else walk[::-1].copy(), float(rng.uniform(0.0, 10.0)),
-                              float(rng.uniform(0.9, 1.5)))
+            placer.pedestrian(
+                walk if rng.random() < 0.5 else walk[::-1].copy(),
+                float(rng.uniform(0.0, 10.0)),
+                float(rng.uniform(0.9, 1.5)),
+            )
 
     # --- cyclists, buses, motorcyclists
     bike_chains = [c for c in network.entry_chains if network.lane_by_id[c[0]].lane_type == "BIKE"]
     for _ in range(int(rng.integers(0, 3))):
         if bike_chains:
             chain = bike_chains[int(rng.integers(len(bike_chains)))]
-            placer.vehicle(random_route(network, list(chain[:1]), 300.0, rng), rng.uniform(0.0, 300.0),
-                           float(rng.uniform(3.5, 6.5)), kind="cyclist")
+            placer.vehicle(
+                random_route(network, list(chain[:1]), 300.0, rng),
+                rng.uniform(0.0, 300.0),
+                float(rng.uniform(3.5, 6.5)),
+                kind="cyclist",
+            )
         else:
             chain = av_chain if rng.random() < 0.5 else other_chains[int(rng.integers(len(other_chains)))]
-            placer.vehicle(random_route(network, list(chain[:1]), 300.0, rng), rng.uniform(0.0, 150.0),
-                           float(rng.uniform(3.5, 6.5)), kind="cyclist", lateral_m=-1.1)
+            placer.vehicle(
+                random_route(network, list(chain[:1]), 300.0, rng),
+                rng.uniform(0.0, 150.0),
+                float(rng.uniform(3.5, 6.5)),
+                kind="cyclist",
+                lateral_m=-1.1,
+            )
     for kind, share in (("bus", 0.15), ("motorcyclist", 0.08)):
         if rng.random() < share:
             chain = other_chains[int(rng.integers(len(other_chains)))]
-            placer.vehicle(random_route(network, list(chain[:1]), 400.0, rng), rng.uniform(0.0, 60.0),
-                           float(rng.uniform(7.0, 12.0)), kind=kind)
+            placer.vehicle(
+                random_route(network, list(chain[:1]), 400.0, rng),
+                rng.uniform(0.0, 60.0),
+                float(rng.uniform(7.0, 12.0)),
+                kind=kind,
+            )
 
     # --- static and background objects beside the road
     statics = []
@@ -256,8 +338,11 @@ def compose_scene(rng: np.random.Generator) -> Scene:
         k = int(rng.integers(len(lane.centerline_m)))
         normal = geo.left_normals(lane.centerline_m)[k]
         xy = lane.centerline_m[k] + normal * float(rng.choice([-1.0, 1.0]) * rng.uniform(7.0, 14.0))
-        statics.append(StaticObject(STATIC_TYPES[int(rng.integers(len(STATIC_TYPES)))], xy,
-                                    float(rng.uniform(-np.pi, np.pi))))
+        statics.append(
+            StaticObject(
+                STATIC_TYPES[int(rng.integers(len(STATIC_TYPES)))], xy, float(rng.uniform(-np.pi, np.pi))
+            )
+        )
 
     return Scene(
         layout=layout,

@@ -115,7 +115,7 @@ def _pair_tables(plans: list[AgentPlan], conflicts: dict) -> tuple[NDArrayFloat,
     shared_to = np.full((n, n), -np.inf)
     conflict_i = np.full((n, n), np.nan)
     conflict_j = np.full((n, n), np.nan)
-    offsets = [dict(zip(p.lane_ids, p.lane_offsets_m)) for p in plans]
+    offsets = [dict(zip(p.lane_ids, p.lane_offsets_m, strict=True)) for p in plans]
     conflict_lanes = {a for a, _ in conflicts}
     junction_lanes = [[lane for lane in p.lane_ids if lane in conflict_lanes] for p in plans]
     boxes = [(p.path_m.min(axis=0) - 1.0, p.path_m.max(axis=0) + 1.0) for p in plans]
@@ -146,10 +146,17 @@ def _pair_tables(plans: list[AgentPlan], conflicts: dict) -> tuple[NDArrayFloat,
                     end += 1
                 follow_offset[i, j] = offsets[i][first] - offsets[j][first]
                 shared_from[i, j] = offsets[j][first]
-                shared_to[i, j] = (pj.lane_offsets_m[end + 1] if end + 1 < len(pj.lane_ids)
-                                   else (len(pj.path_m) - 1) * PATH_SPACING_M)
+                shared_to[i, j] = (
+                    pj.lane_offsets_m[end + 1]
+                    if end + 1 < len(pj.lane_ids)
+                    else (len(pj.path_m) - 1) * PATH_SPACING_M
+                )
             for lane_a in junction_lanes[i]:
-                hits = [(lane_b, conflicts[(lane_a, lane_b)]) for lane_b in junction_lanes[j] if (lane_a, lane_b) in conflicts]
+                hits = [
+                    (lane_b, conflicts[(lane_a, lane_b)])
+                    for lane_b in junction_lanes[j]
+                    if (lane_a, lane_b) in conflicts
+                ]
                 if hits and lane_a not in offsets[j]:
                     lane_b, (sa, sb) = hits[0]
                     conflict_i[i, j] = offsets[i][lane_a] + sa
@@ -187,7 +194,10 @@ def _decide_yields(
 
 
 def simulate(
-    plans: list[AgentPlan], network: RoadNetwork, coupling: float, rng: np.random.Generator,
+    plans: list[AgentPlan],
+    network: RoadNetwork,
+    coupling: float,
+    rng: np.random.Generator,
     conflicts: dict | None = None,
 ) -> SimResult:
     """Run the 110-step simulation; agent 0 is the AV."""
@@ -244,13 +254,19 @@ def simulate(
         # virtual stop before a conflict while the other party is coming and has not cleared it
         stop_gap = c_stop_m - s[ci]
         v_i = v[ci]
-        waiting = ((c_conflict_j - s[cj]) < v[cj] * LOOKAHEAD_S + 8.0) & (s[cj] < c_clear_m) \
-            & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0) & ~gave_up[ci]
+        waiting = (
+            ((c_conflict_j - s[cj]) < v[cj] * LOOKAHEAD_S + 8.0)
+            & (s[cj] < c_clear_m)
+            & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0)
+            & ~gave_up[ci]
+        )
         virtual_gap = np.where(waiting, np.maximum(stop_gap, 0.01), np.inf)
         gaps = np.concatenate([follow_gap, virtual_gap])
         lead_v = np.concatenate([v[fj], np.zeros(len(ci))])
         v_pair = v[pair_i]
-        wanted = jam_gap_m[pair_i] + v_pair * headway_s[pair_i] + v_pair * (v_pair - lead_v) * dyn_scale[pair_i]
+        wanted = (
+            jam_gap_m[pair_i] + v_pair * headway_s[pair_i] + v_pair * (v_pair - lead_v) * dyn_scale[pair_i]
+        )
         term = np.where(np.isfinite(gaps), (np.maximum(wanted, 0.0) / np.maximum(gaps, 0.1)) ** 2, 0.0)
         interaction = np.zeros(n)
         np.maximum.at(interaction, pair_i, term)

@@ -20,14 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ingest.scenario import ACTOR_RADIUS_M, MAX_TRAFFIC_ACTORS
 from ingest.synth import observation, scenario_writer
 from ingest.synth.map_writer import write_map_archive
 from ingest.synth.scene import compose_scene
 from ingest.synth.traffic import simulate
 
 PARTITIONS = ("train", "val")
-ACTOR_RADIUS_M = 100.0
-MAX_TRAFFIC_ACTORS = 48
 DYNAMIC_KINDS = ("vehicle", "pedestrian", "cyclist", "motorcyclist", "bus")
 
 
@@ -71,13 +70,22 @@ def scenario_id_for(seed: int, partition: str, index: int) -> str:
     return str(uuid.UUID(bytes=scenario_key(seed, partition, index)[:16], version=4))
 
 
-def _future_counts(tracks: list[observation.RecordedTrack], kinds: list[str], xy_m: np.ndarray) -> tuple[int, int]:
-    """Observed/total future pairs over the actors a reader would select (seen at t = 49, <= 100 m, nearest 48)."""
-    present = [t for t in tracks if t.agent != 0 and kinds[t.agent] in DYNAMIC_KINDS
-               and np.any(t.steps == observation.CURRENT_STEP)]
-    dist = [float(np.hypot(*(xy_m[t.agent, observation.CURRENT_STEP] - xy_m[0, observation.CURRENT_STEP])))
-            for t in present]
-    chosen = [t for d, t in sorted(zip(dist, present), key=lambda p: p[0]) if d <= ACTOR_RADIUS_M][:MAX_TRAFFIC_ACTORS]
+def _future_counts(
+    tracks: list[observation.RecordedTrack], kinds: list[str], xy_m: np.ndarray
+) -> tuple[int, int]:
+    """Observed/total future pairs over the actors a reader selects (seen at t = 49, <= 100 m, nearest 48)."""
+    present = [
+        t
+        for t in tracks
+        if t.agent != 0 and kinds[t.agent] in DYNAMIC_KINDS and np.any(t.steps == observation.CURRENT_STEP)
+    ]
+    dist = [
+        float(np.hypot(*(xy_m[t.agent, observation.CURRENT_STEP] - xy_m[0, observation.CURRENT_STEP])))
+        for t in present
+    ]
+    chosen = [
+        t for d, t in sorted(zip(dist, present, strict=True), key=lambda p: p[0]) if d <= ACTOR_RADIUS_M
+    ][:MAX_TRAFFIC_ACTORS]
     observed = sum(int(np.sum(t.steps > observation.CURRENT_STEP)) for t in chosen)
     return 60 * len(chosen), observed
 
@@ -118,8 +126,26 @@ def _generate_many(args: tuple[Path, int, str, list[int], float]) -> list[Scenar
     return [generate_scenario(out_dir, seed, partition, i, coupling) for i in indices]
 
 
+def _single_threaded_worker() -> None:
+    """Keep each pool worker on one core: Arrow's own thread pools would oversubscribe the pool's cores."""
+    import pyarrow as pa
+
+    pa.set_cpu_count(1)
+    pa.set_io_thread_count(1)
+
+
+def chunk_size(n_scenarios: int, workers: int, max_chunk: int = 25) -> int:
+    """Scenarios per pool task: at least 4 tasks per worker so the last tasks do not leave a core idle."""
+    return max(1, min(max_chunk, -(-n_scenarios // (4 * workers))))
+
+
 def write_synthetic_world(
-    out_dir: Path, n_train: int, n_val: int, seed: int, coupling: float = 1.0, workers: int = 1,
+    out_dir: Path,
+    n_train: int,
+    n_val: int,
+    seed: int,
+    coupling: float = 1.0,
+    workers: int = 1,
     progress: bool = True,
 ) -> SynthSummary:
     """Write `n_train` + `n_val` synthetic scenarios in the AV2 layout; deterministic by `seed`, resumable."""
@@ -132,7 +158,7 @@ def write_synthetic_world(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out_dir / ".partial", ignore_errors=True)  # leftovers of a killed run
-    chunk = 25
+    chunk = chunk_size(n_train + n_val, workers)
     jobs = [
         (out_dir, seed, partition, list(range(start, min(start + chunk, n))), coupling)
         for partition, n in (("train", n_train), ("val", n_val))
@@ -150,7 +176,9 @@ def write_synthetic_world(
     else:
         # fork: workers only run numpy/pandas code, and scripts need no __main__ guard
         method = "fork" if "fork" in get_all_start_methods() else "spawn"
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context(method))
+        pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=get_context(method), initializer=_single_threaded_worker
+        )
         results = pool.map(_generate_many, jobs)
     try:
         for batch in results:

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from scipy import stats
 
 from analysis.bootstrap import draw_counts, fixed_run_ratio
-from analysis.intervals import percentile_bounds, seed_t_bounds
+from analysis.intervals import linear_quantiles, percentile_bounds, seed_t_bounds
 
 
 def test_seed_t_matches_scipy_t_interval_with_n_minus_1_df():
@@ -61,3 +66,17 @@ def test_seed_t_interval_covers_at_the_nominal_rate_for_normal_effects():
     bounds = seed_t_bounds(effects)
     coverage = np.mean((bounds.lo <= -0.3) & (-0.3 <= bounds.hi))
     assert 0.93 <= coverage <= 0.97
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 4), st.integers(1, 40)),
+           elements=st.one_of(st.floats(-1e3, 1e3), st.just(np.nan))),
+    st.floats(0.0, 1.0),
+)  # fmt: skip
+def test_linear_quantiles_equal_numpy_nanquantile(values, q):
+    (ours,) = linear_quantiles(values, (q,))
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
+        reference = np.nanquantile(values, q, axis=-1, method="linear")
+    np.testing.assert_allclose(ours, reference, rtol=1e-12, atol=1e-12, equal_nan=True)

@@ -137,3 +137,13 @@ def test_query_helper_binds_parameters(tiny_warehouse):
     finally:
         con.close()
     assert pick.height == 0
+
+
+def test_paper_tables_show_paper_cells_while_the_csv_stays_numeric(built):
+    _, out, tables = built
+    md = (out / "aggregate.md").read_text(encoding="utf-8")
+    assert "Selection change / mean regret Δ" in md and "% / " in md
+    csv = pl.read_csv(out / "aggregate.csv")
+    assert csv.columns == tables["aggregate"].columns and csv["regret_diff"].dtype.is_float()
+    assert "\u2212" not in (out / "run_effects.tex").read_text(encoding="utf-8")
+    assert "[" in (out / "matching_path.md").read_text(encoding="utf-8")

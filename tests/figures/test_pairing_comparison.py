@@ -26,7 +26,9 @@ def test_coupling_keeps_both_marginals(cells: pl.DataFrame) -> None:
     for lam in (0.0, 1.0):
         one = cells.filter(pl.col("coupling_lambda") == lam)
         av = one.group_by("av_mode").agg(pl.col("coupling").sum()).sort("av_mode")["coupling"].to_numpy()
-        traffic = one.group_by("traffic_scene").agg(pl.col("coupling").sum()).sort("traffic_scene")["coupling"]
+        traffic = (
+            one.group_by("traffic_scene").agg(pl.col("coupling").sum()).sort("traffic_scene")["coupling"]
+        )
         assert av == pytest.approx(traffic.to_numpy(), abs=1e-12)
         assert av.sum() == pytest.approx(1.0, abs=1e-9)
 

@@ -1,5 +1,6 @@
 """The whole pipeline on the hand-made warehouse: every figure's PNG decodes at SVG size x scale, and
-report.html holds every figure and table with no external resource."""
+report.html holds every figure and table with no external resource.
+"""
 
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ from figures.render import DEFAULT_PNG_SCALE
 from figures.report import REPORT_NAME, build_report, table_html
 from tests.figures.test_render import svg_size
 
-TABLES = {"aggregate": pl.DataFrame({"setting": ["tau1"], "estimate": [-0.336]}),
-          "run_effects": pl.DataFrame({"run": ["1k seed 17"], "estimate": [0.1]})}
+TABLES = {
+    "aggregate": pl.DataFrame({"setting": ["tau1"], "estimate": [-0.336]}),
+    "run_effects": pl.DataFrame({"run": ["1k seed 17"], "estimate": [0.1]}),
+}
 
 
 @pytest.fixture(scope="module")

@@ -34,8 +34,10 @@ def test_forecast_has_six_av_modes_and_weights_summing_to_one(changes) -> None:
     for change in changes:
         fc = change.forecast_points
         assert fc.filter(pl.col("is_av"))["mode"].n_unique() == 6
-        per_mode = fc.filter(~pl.col("is_av")).group_by("mode").agg(
-            pl.col("weight_joint").first(), pl.col("weight_control").first()
+        per_mode = (
+            fc.filter(~pl.col("is_av"))
+            .group_by("mode")
+            .agg(pl.col("weight_joint").first(), pl.col("weight_control").first())
         )
         assert per_mode["weight_joint"].sum() == pytest.approx(1.0)
         assert per_mode["weight_control"].sum() == pytest.approx(1.0)

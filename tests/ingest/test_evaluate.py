@@ -45,7 +45,9 @@ def hand_forecasts(scenario: Scenario) -> tuple[JointForecast, MarginalForecast]
     joint = JointForecast(av_xy_m=paths[:, 0], traffic_xy_m=paths[:, 1:], probs=probs)
     traffic = np.moveaxis(paths[:, 1:], 0, 1)  # (A, M, 60, 2)
     marginal = MarginalForecast(
-        av_xy_m=paths[:, 0], av_probs=probs, traffic_xy_m=traffic,
+        av_xy_m=paths[:, 0],
+        av_probs=probs,
+        traffic_xy_m=traffic,
         traffic_probs=np.broadcast_to(probs, (scenario.n_traffic, 6)).copy(),
     )
     return joint, marginal

@@ -183,7 +183,7 @@ def _with_column(table: pa.Table, name: str, values) -> pa.Table:
 
 
 def _bad_files(joint: pa.Table, data, ids) -> dict[str, tuple[pa.Table, str]]:
-    """name -> (broken table, expected message fragment)."""
+    """Name -> (broken table, expected message fragment)."""
     prob = joint.column("probability").to_numpy()
     x = joint.column("predicted_x").to_pylist()
     nan_x = list(x)

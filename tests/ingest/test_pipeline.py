@@ -18,9 +18,22 @@ from pairing.config import load_config, packaged_config
 pytestmark = pytest.mark.slow
 
 FACT_TABLES = (
-    "runs", "scenarios", "routes", "candidates", "settings", "mode_probs", "av_mode_distances",
-    "candidate_support", "route_support", "traffic_costs", "fallback_costs", "recorded_outcomes",
-    "route_decisions", "route_comparisons", "forecast_metrics", "ingest_shards",
+    "runs",
+    "scenarios",
+    "routes",
+    "candidates",
+    "settings",
+    "mode_probs",
+    "av_mode_distances",
+    "candidate_support",
+    "route_support",
+    "traffic_costs",
+    "fallback_costs",
+    "recorded_outcomes",
+    "route_decisions",
+    "route_comparisons",
+    "forecast_metrics",
+    "ingest_shards",
 )
 
 
@@ -28,9 +41,16 @@ def tiny_config_text() -> str:
     """The demo config shrunk: two sizes x two seeds, one epoch, 200 bootstrap replicates."""
     text = packaged_config("demo").read_text()
     for key, value in {
-        "synth_train": "36", "synth_val": "44", "train_sizes": "[12, 24]", "n_checkpoint_val": "6",
-        "n_support_dev": "8", "n_evaluation": "24", "seeds": "[17, 29]", "max_epochs": "1",
-        "replicates": "200", "shard_size": "8",
+        "synth_train": "36",
+        "synth_val": "44",
+        "train_sizes": "[12, 24]",
+        "n_checkpoint_val": "6",
+        "n_support_dev": "8",
+        "n_evaluation": "24",
+        "seeds": "[17, 29]",
+        "max_epochs": "1",
+        "replicates": "200",
+        "shard_size": "8",
     }.items():
         text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
         assert n == 1, key
@@ -104,9 +124,19 @@ def test_resume_after_losing_shards_gives_identical_tables(study: Path, tmp_path
     con.close()
     # Drop the whole run's facts and shard records; the driver must rebuild them identically.
     con = duckdb.connect(str(copy))
-    for table in ("mode_probs", "av_mode_distances", "candidate_support", "route_support", "traffic_costs",
-                  "fallback_costs", "route_decisions", "route_comparisons", "forecast_metrics",
-                  "forecast_paths", "ingest_shards"):
+    for table in (
+        "mode_probs",
+        "av_mode_distances",
+        "candidate_support",
+        "route_support",
+        "traffic_costs",
+        "fallback_costs",
+        "route_decisions",
+        "route_comparisons",
+        "forecast_metrics",
+        "forecast_paths",
+        "ingest_shards",
+    ):
         con.execute(f"delete from {table} where run_id = ?", [run]).fetchall()
     con.close()
     config = load_config(study, work_dir=work)

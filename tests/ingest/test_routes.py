@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 import shapely
@@ -76,7 +78,7 @@ class TestRealRoutes:
         assert 1 <= len(real_scenario.routes) <= MAX_ROUTES
         for route in real_scenario.routes:
             assert route.route_id == route_id_for(route.lane_ids)
-            assert all(b in lanes[a].successors for a, b in zip(route.lane_ids, route.lane_ids[1:]))
+            assert all(b in lanes[a].successors for a, b in pairwise(route.lane_ids))
             assert np.hypot(*route.centerline_m[0]) < 2.0
             assert route.length_m >= MIN_ROUTE_LENGTH_M
             assert len(route.lane_polygons_m) >= len(route.lane_ids)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from collections import Counter
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
@@ -60,7 +61,7 @@ def test_roles_nested_disjoint_and_within_asked_sizes(
     report = check_disjoint(plan)
     assert all(n == 0 for n in report["intersections"].values())
     ordered = sorted(plan.train_ids_by_size)
-    for small, large in zip(ordered, ordered[1:]):
+    for small, large in pairwise(ordered):
         inner, outer = plan.train_ids_by_size[small], plan.train_ids_by_size[large]
         assert outer[: len(inner)] == inner
     assert all(len(plan.train_ids_by_size[s]) <= s for s in ordered)

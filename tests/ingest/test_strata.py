@@ -21,7 +21,6 @@ from ingest.strata import (
     stratum_of,
 )
 
-
 ActorState = tuple[tuple[float, float], tuple[float, float], ActorType]  # position, velocity, type
 
 

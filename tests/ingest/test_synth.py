@@ -13,10 +13,18 @@ from av2.datasets.motion_forecasting.scenario_serialization import (
     load_argoverse_scenario_parquet,
 )
 from av2.map.map_api import ArgoverseStaticMap
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ingest.synth import scene as scene_module
 from ingest.synth import traffic
-from ingest.synth.world import SynthSummary, generate_scenario, scenario_id_for, write_synthetic_world
+from ingest.synth.world import (
+    SynthSummary,
+    chunk_size,
+    generate_scenario,
+    scenario_id_for,
+    write_synthetic_world,
+)
 
 N_TRAIN, N_VAL, SEED = 16, 8, 11
 
@@ -164,3 +172,14 @@ def test_bad_arguments_are_rejected(tmp_path: Path) -> None:
         write_synthetic_world(tmp_path, 1, 0, 0, coupling=1.5, progress=False)
     with pytest.raises(ValueError, match="counts"):
         write_synthetic_world(tmp_path, -1, 0, 0, progress=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n_scenarios=st.integers(0, 5_000), workers=st.integers(1, 16))
+def test_chunks_keep_every_worker_busy(n_scenarios: int, workers: int) -> None:
+    """A pool task holds 1..25 scenarios, and >= 4 tasks per worker wherever 25-scenario tasks allow."""
+    chunk = chunk_size(n_scenarios, workers)
+    assert 1 <= chunk <= 25
+    n_tasks = -(-n_scenarios // chunk)
+    if n_scenarios >= 4 * workers:
+        assert n_tasks >= min(4 * workers, -(-n_scenarios // 25))

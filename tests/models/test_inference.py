@@ -32,7 +32,7 @@ def _cv(scenario):
 def test_joint_forecasts(scenarios):
     forecasts = predict_joint(_model("joint"), scenarios, batch_size=2)
     assert len(forecasts) == len(scenarios)
-    for scenario, forecast in zip(scenarios, forecasts):
+    for scenario, forecast in zip(scenarios, forecasts, strict=True):
         assert isinstance(forecast, JointForecast)
         assert forecast.av_xy_m.shape == (6, 60, 2) and forecast.av_xy_m.dtype == np.float64
         assert forecast.traffic_xy_m.shape == (6, scenario.n_traffic, 60, 2)
@@ -44,7 +44,7 @@ def test_joint_forecasts(scenarios):
 
 def test_marginal_forecasts(scenarios):
     forecasts = predict_marginal(_model("marginal"), scenarios, batch_size=3)
-    for scenario, forecast in zip(scenarios, forecasts):
+    for scenario, forecast in zip(scenarios, forecasts, strict=True):
         assert isinstance(forecast, MarginalForecast)
         a = scenario.n_traffic
         assert forecast.av_xy_m.shape == (6, 60, 2) and forecast.av_probs.shape == (6,)
@@ -59,7 +59,7 @@ def test_batch_size_does_not_change_forecasts(kind, scenarios):
     model = _model(kind)
     one = predict(model, scenarios, batch_size=1)
     many = predict(model, scenarios, batch_size=64)
-    for a, b in zip(one, many):
+    for a, b in zip(one, many, strict=True):
         np.testing.assert_allclose(a.traffic_xy_m, b.traffic_xy_m, atol=1e-4)
         np.testing.assert_allclose(a.av_xy_m, b.av_xy_m, atol=1e-4)
 
@@ -82,7 +82,7 @@ def test_load_predictor_round_trip(scenarios, tmp_path):
     again_kind, again = load_predictor(result.checkpoint_path)
     first = predict_joint(model, scenarios)
     second = predict_joint(again, scenarios)
-    for a, b in zip(first, second):
+    for a, b in zip(first, second, strict=True):
         assert np.array_equal(a.traffic_xy_m, b.traffic_xy_m) and np.array_equal(a.probs, b.probs)
 
 

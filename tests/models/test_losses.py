@@ -63,7 +63,7 @@ def test_joint_loss_matches_hand_computation():
     weights = [math.exp(-e) for e in errors]
     soft = [w / sum(weights) for w in weights]
     log_z = math.log(sum(math.exp(v) for v in logits[0].tolist()))
-    ce = -sum(t * (v - log_z) for t, v in zip(soft, logits[0].tolist()))
+    ce = -sum(t * (v - log_z) for t, v in zip(soft, logits[0].tolist(), strict=True))
     regression = min(errors[1:])
     assert terms.classification.item() == pytest.approx(ce, rel=1e-5)
     assert terms.regression.item() == pytest.approx(regression, rel=1e-5)
@@ -85,7 +85,7 @@ def test_marginal_loss_matches_hand_computation():
         soft = [w / sum(weights) for w in weights]
         values = logits[0, agent].tolist()
         log_z = math.log(sum(math.exp(v) for v in values))
-        return -sum(t * (v - log_z) for t, v in zip(soft, values))
+        return -sum(t * (v - log_z) for t, v in zip(soft, values, strict=True))
 
     def balance(values):
         return 0.5 * values[0] + 0.5 * (values[1] + values[2]) / 2

@@ -10,7 +10,6 @@ from ingest.scenario import (
     N_OBSERVED_STEPS,
     STEP_S,
     ActorType,
-    Lane,
     MapFeatures,
     Route,
     Scenario,
@@ -20,14 +19,21 @@ from models.forecast import JointForecast, MarginalForecast
 LANE_WIDTH_M = 3.6
 
 
-def straight_centerline(length_m: float = 120.0, start_x_m: float = -10.0, spacing_m: float = 1.0) -> np.ndarray:
+def straight_centerline(
+    length_m: float = 120.0, start_x_m: float = -10.0, spacing_m: float = 1.0
+) -> np.ndarray:
     """(P, 2) centerline along +x through the origin."""
     x = np.arange(start_x_m, start_x_m + length_m + 1e-9, spacing_m)
     return np.stack([x, np.zeros_like(x)], axis=1)
 
 
-def curved_centerline(radius_m: float = 40.0, straight_m: float = 10.0, arc_rad: float = np.pi / 2,
-                      spacing_m: float = 1.0, left: bool = True) -> np.ndarray:
+def curved_centerline(
+    radius_m: float = 40.0,
+    straight_m: float = 10.0,
+    arc_rad: float = np.pi / 2,
+    spacing_m: float = 1.0,
+    left: bool = True,
+) -> np.ndarray:
     """(P, 2) centerline: a straight lead-in to the origin, then a circular arc turning left (or right)."""
     lead = np.arange(-straight_m, 0.0, spacing_m)
     s = np.arange(0.0, radius_m * arc_rad + 1e-9, spacing_m)
@@ -47,10 +53,14 @@ def offset_polyline(line_m: np.ndarray, offset_m: float) -> np.ndarray:
 
 def lane_polygon(centerline_m: np.ndarray, width_m: float = LANE_WIDTH_M) -> np.ndarray:
     """(V, 2) lane polygon: right boundary forward, left boundary backward."""
-    return np.concatenate([offset_polyline(centerline_m, -width_m / 2), offset_polyline(centerline_m, width_m / 2)[::-1]])
+    return np.concatenate(
+        [offset_polyline(centerline_m, -width_m / 2), offset_polyline(centerline_m, width_m / 2)[::-1]]
+    )
 
 
-def make_route(route_id: str, centerline_m: np.ndarray, n_lanes: int = 3, width_m: float = LANE_WIDTH_M) -> Route:
+def make_route(
+    route_id: str, centerline_m: np.ndarray, n_lanes: int = 3, width_m: float = LANE_WIDTH_M
+) -> Route:
     """A route whose lane polygons are its own lane plus neighbours (n_lanes = 1 or 3)."""
     offsets = [0.0] if n_lanes == 1 else [-width_m, 0.0, width_m]
     polygons = tuple(lane_polygon(offset_polyline(centerline_m, o), width_m) for o in offsets)
@@ -108,7 +118,7 @@ def make_scenario(
 def make_forecasts(
     scenario: Scenario, rng: np.random.Generator, spread_m: float = 3.0
 ) -> tuple[JointForecast, MarginalForecast]:
-    """Joint and marginal forecasts: constant velocity in mode 0, random lateral/longitudinal spreads after."""
+    """Joint and marginal forecasts: constant velocity in mode 0, random spreads in modes 1-5."""
     a = scenario.n_traffic
     cv = scenario.future_xy_m  # constant velocity by construction in make_scenario
     t = (np.arange(N_FUTURE_STEPS) + 1) / N_FUTURE_STEPS
@@ -121,6 +131,9 @@ def make_forecasts(
     m_off[:, 0] = 0.0
     traffic = cv[1:, None] + m_off[:, :, None, :] * t[None, None, :, None]
     marginal = MarginalForecast(
-        av_xy_m=scene[:, 0], av_probs=probs, traffic_xy_m=traffic, traffic_probs=rng.dirichlet(np.ones(6), size=a)
+        av_xy_m=scene[:, 0],
+        av_probs=probs,
+        traffic_xy_m=traffic,
+        traffic_probs=rng.dirichlet(np.ones(6), size=a),
     )
     return joint, marginal

@@ -7,7 +7,11 @@ from hypothesis.extra.numpy import arrays
 
 from planner.concentration import kl_divergence, n_eff, total_variation
 
-weights = arrays(np.float64, 6, elements=st.floats(0.0, 1.0)).filter(lambda x: x.sum() > 1e-3).map(lambda x: x / x.sum())
+weights = (
+    arrays(np.float64, 6, elements=st.floats(0.0, 1.0))
+    .filter(lambda x: x.sum() > 1e-3)
+    .map(lambda x: x / x.sum())
+)
 
 
 @given(weights)

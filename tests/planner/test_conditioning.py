@@ -18,7 +18,9 @@ taus = st.sampled_from([0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
 def brute_force_weights(p, d_row, tau, lam):
     """Enumerate the 1 + 25 (AV mode, traffic scene) combinations of C_lambda and sum out the AV mode."""
     pairs = coupling(p, lam)
-    combos = [(0, 0, p[0])] + [(i, j, pairs[i - 1, j - 1]) for i, j in itertools.product(range(1, 6), repeat=2)]
+    combos = [(0, 0, p[0])] + [
+        (i, j, pairs[i - 1, j - 1]) for i, j in itertools.product(range(1, 6), repeat=2)
+    ]
     w = np.zeros(6)
     for i, j, q in combos:
         w[j] += q * np.exp(-d_row[i] / tau)
@@ -60,7 +62,9 @@ def test_lambda_zero_reproduces_the_joint_exactly(p, d, tau):
 @settings(max_examples=40, deadline=None)
 def test_learned_relative_weights_are_candidate_independent_under_control(p, d, tau):
     w = collapse_control(p, d, tau, 1.0)
-    np.testing.assert_allclose(w[:, 1:] / w[:, 1:].sum(axis=1, keepdims=True), np.tile(p[1:] / p[1:].sum(), (3, 1)))
+    np.testing.assert_allclose(
+        w[:, 1:] / w[:, 1:].sum(axis=1, keepdims=True), np.tile(p[1:] / p[1:].sum(), (3, 1))
+    )
 
 
 def test_conditioning_survives_tiny_tau():

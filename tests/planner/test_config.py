@@ -19,7 +19,9 @@ def test_defaults_follow_the_paper():
 
 
 def test_from_dict_reads_values_and_rejects_unknown_keys():
-    c = PlannerConfig.from_dict({"max_candidates": 30, "footprints_m": {"bus": [10.0, 2.5]}, "lateral_targets_m": [0.0]})
+    c = PlannerConfig.from_dict(
+        {"max_candidates": 30, "footprints_m": {"bus": [10.0, 2.5]}, "lateral_targets_m": [0.0]}
+    )
     assert c.max_candidates == 30 and c.footprints_m[ActorType.BUS] == (10.0, 2.5)
     assert c.lateral_targets_m == (0.0,)
     with pytest.raises(ValueError, match="max_candidatez"):

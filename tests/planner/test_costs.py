@@ -3,7 +3,14 @@
 import numpy as np
 
 from planner.config import PlannerConfig
-from planner.costs import clearance_term, closest_separation_m, collision_term, comfort_term, progress_term, total_cost
+from planner.costs import (
+    clearance_term,
+    closest_separation_m,
+    collision_term,
+    comfort_term,
+    progress_term,
+    total_cost,
+)
 
 
 def test_traffic_terms_from_separations():
@@ -26,5 +33,7 @@ def test_invalid_pairs_are_ignored_and_empty_times_cost_nothing():
 def test_weighted_total_and_plan_terms():
     c = PlannerConfig()
     np.testing.assert_allclose(progress_term(50.0), -1.0)
-    np.testing.assert_allclose(comfort_term(np.full(3, 4.0), np.full(2, 6.0), np.full(3, 2.0), c), 1 + 1 + 0.25)
+    np.testing.assert_allclose(
+        comfort_term(np.full(3, 4.0), np.full(2, 6.0), np.full(3, 2.0), c), 1 + 1 + 0.25
+    )
     np.testing.assert_allclose(total_cost(1.0, 0.5, -1.0, 0.2, c), 100 + 5 - 1 + 0.2)

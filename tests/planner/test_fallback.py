@@ -59,7 +59,9 @@ def test_fallback_vectorizes_over_leading_axes():
     batch = expected_clearance_term(clearance, probs, MARGIN_M)
     assert batch.shape == (2, 3)
     for i, j in itertools.product(range(2), range(3)):
-        np.testing.assert_allclose(batch[i, j], brute_force(clearance[i, j], np.zeros((3, 2), bool), probs)[1])
+        np.testing.assert_allclose(
+            batch[i, j], brute_force(clearance[i, j], np.zeros((3, 2), bool), probs)[1]
+        )
 
 
 def test_expectation_is_not_a_product_of_per_actor_expectations():

@@ -85,9 +85,13 @@ def test_stationary_path_keeps_the_observed_heading():
 def test_pruned_separation_is_exact_inside_the_cutoff_and_only_skips_far_pairs():
     rng = np.random.default_rng(11)
     t = np.arange(1, 31) * 0.1
-    a = box_tracks(np.stack([rng.uniform(0, 12, (6, 1)) * t, np.zeros((6, 30))], -1), np.zeros((6, 30)), 4.8, 2.0)
+    a = box_tracks(
+        np.stack([rng.uniform(0, 12, (6, 1)) * t, np.zeros((6, 30))], -1), np.zeros((6, 30)), 4.8, 2.0
+    )
     start, vel = rng.uniform([-30, -30], [50, 30], (80, 1, 2)), rng.uniform(-8, 8, (80, 1, 2))
-    b = box_tracks(start + vel * t[None, :, None], rng.uniform(-3, 3, (80, 30)), rng.choice([0.8, 4.8, 12.0], 80), 2.0)
+    b = box_tracks(
+        start + vel * t[None, :, None], rng.uniform(-3, 3, (80, 30)), rng.choice([0.8, 4.8, 12.0], 80), 2.0
+    )
     scales = (0.8, 1.0, 1.2)
     full = sat_separation_m(a, b, scales)
     near = sat_separation_near_m(a, b, scales, cutoff_m=4.0, window_steps=7)

@@ -32,10 +32,14 @@ def test_collision_needs_an_available_pair_and_horizon_truncates_it():
 
 
 def test_progress_and_comfort_are_full_plan_and_regret_is_per_route():
-    scenario = make_scenario(8.0, routes=(make_route("a", straight_centerline()), make_route("b", straight_centerline())))
+    scenario = make_scenario(
+        8.0, routes=(make_route("a", straight_centerline()), make_route("b", straight_centerline()))
+    )
     cands = generate_candidates(scenario, CONFIG)
     out = score_recorded_outcomes(scenario, cands, CONFIG)
-    np.testing.assert_allclose(out.cost, np.broadcast_to(cands.progress_cost + cands.comfort_cost, out.cost.shape))
+    np.testing.assert_allclose(
+        out.cost, np.broadcast_to(cands.progress_cost + cands.comfort_cost, out.cost.shape)
+    )
     for r in (0, 1):
         on = cands.route_index == r
         np.testing.assert_allclose(out.regret[..., on].min(axis=-1), 0.0)

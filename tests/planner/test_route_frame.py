@@ -11,7 +11,9 @@ def test_straight_route_roundtrip():
     frame = route_frame(straight_centerline(start_x_m=-10.0))
     s, d = project_to_route(frame, [3.0, 1.5])
     np.testing.assert_allclose([s, d], [13.0, 1.5], atol=1e-9)
-    np.testing.assert_allclose(frenet_to_xy(frame, np.array([13.0]), np.array([1.5]))[0], [3.0, 1.5], atol=1e-9)
+    np.testing.assert_allclose(
+        frenet_to_xy(frame, np.array([13.0]), np.array([1.5]))[0], [3.0, 1.5], atol=1e-9
+    )
 
 
 def test_extension_past_the_end_is_straight():

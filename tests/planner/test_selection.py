@@ -10,7 +10,7 @@ from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
 from planner.evaluate import evaluate_scenario
 from planner.records import RunScores
-from planner.selection import decide, id_ranks
+from planner.selection import NO_CANDIDATE, decide, id_ranks
 from planner.settings import Setting, SettingKind, study_settings
 from planner.support import candidate_min_distance_m
 
@@ -22,7 +22,11 @@ CONFIG = PlannerConfig()
 def busy_scenario(seed: int = 0):
     rng = np.random.default_rng(seed)
     actors = [
-        ((rng.uniform(-20, 60), rng.uniform(-12, 12)), (rng.uniform(-4, 10), rng.uniform(-1, 1)), ActorType(int(rng.integers(0, 5))))
+        (
+            (rng.uniform(-20, 60), rng.uniform(-12, 12)),
+            (rng.uniform(-4, 10), rng.uniform(-1, 1)),
+            ActorType(int(rng.integers(0, 5))),
+        )
         for _ in range(12)
     ]
     routes = (make_route("r0", straight_centerline()), make_route("r1", curved_centerline(45.0, arc_rad=2.0)))
@@ -100,12 +104,20 @@ def test_perturbing_recorded_futures_never_changes_a_selection(evaluation):
 def test_ties_are_broken_by_candidate_id():
     ids = ("r/a+1/l+0", "r/a-1/l+0", "r/a+0/l+0")
     n = len(ids)
-    candidates = dataclasses.make_dataclass("C", ["candidate_ids", "route_index", "progress_cost", "comfort_cost"])(
-        ids, np.zeros(n, np.int64), np.zeros(n), np.zeros(n)
-    )
+    candidates = dataclasses.make_dataclass(
+        "C", ["candidate_ids", "route_index", "progress_cost", "comfort_cost"]
+    )(ids, np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
     zeros = np.zeros((1, n, 6))
-    scores = RunScores(np.array([1.0]), np.zeros((n, 6)), np.ones(n, bool), np.zeros(1, bool), zeros, zeros,
-                       np.zeros((1, n)), np.zeros((1, n)))
+    scores = RunScores(
+        np.array([1.0]),
+        np.zeros((n, 6)),
+        np.ones(n, bool),
+        np.zeros(1, bool),
+        zeros,
+        zeros,
+        np.zeros((1, n)),
+        np.zeros((1, n)),
+    )
     settings = [Setting("s", 1.0, 1.0, 1.0, 6.0, SettingKind.GRID)]
     dec = decide(candidates, 1, scores, np.full(6, 1 / 6), settings, CONFIG)
     assert ids[dec.selected[0, 0, 0]] == min(ids)
@@ -117,3 +129,34 @@ def test_unscored_footprint_scale_raises(evaluation):
     bad = [Setting("s", 1.0, 1.0, 1.5, 6.0, SettingKind.FOOTPRINT)]
     with pytest.raises(ValueError, match="footprint scale 1.5"):
         decide(ev.candidates, 2, ev.scores, joint.probs, bad, CONFIG)
+
+
+def test_scenario_without_traffic_costs_only_the_plan():
+    scenario = make_scenario(8.0)
+    joint, marginal = make_forecasts(scenario, np.random.default_rng(2))
+    ev = evaluate_scenario(scenario, joint, marginal, 5.0, study_settings(), CONFIG)
+    plan = ev.candidates.progress_cost + ev.candidates.comfort_cost
+    np.testing.assert_allclose(
+        ev.decisions.candidate_cost, np.broadcast_to(plan, ev.decisions.candidate_cost.shape)
+    )
+    assert not ev.decisions.cost_changed.any() and (ev.decisions.selected >= 0).all()
+
+
+def test_route_without_candidates_selects_nothing_and_never_falls_back():
+    scenario = make_scenario(8.0, actors=[((30.0, 0.0), (0.0, 0.0), ActorType.VEHICLE)])
+    joint, marginal = make_forecasts(scenario, np.random.default_rng(3))
+    no_candidates = dataclasses.replace(CONFIG, max_speed_mps=0.1)  # every candidate breaks the limit
+    ev = evaluate_scenario(scenario, joint, marginal, 5.0, study_settings(), no_candidates)
+    assert ev.candidates.candidate_ids == ()
+    assert (ev.decisions.selected == NO_CANDIDATE).all() and (ev.decisions.preselected == NO_CANDIDATE).all()
+    assert not ev.scores.route_fallback.any() and ev.outcomes.regret.shape == (3, 3, 0)
+
+
+def test_evaluate_passes_the_controls_fixed_pair_through(evaluation):
+    scenario, joint, marginal, threshold, ev = evaluation
+    settings = study_settings()
+    again = evaluate_scenario(scenario, joint, marginal, threshold, settings, CONFIG, fixed_mode=None)
+    direct = decide(ev.candidates, len(scenario.routes), ev.scores, joint.probs, settings, CONFIG, None)
+    np.testing.assert_array_equal(again.decisions.weights, direct.weights)
+    np.testing.assert_array_equal(again.decisions.weights[:, 0], ev.decisions.weights[:, 0])  # joint arm
+    assert not np.allclose(again.decisions.weights[:, 1], ev.decisions.weights[:, 1])

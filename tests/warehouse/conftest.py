@@ -32,7 +32,9 @@ def small_settings():
 def synthetic_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A synthetic warehouse: 2 sizes x 2 runs, 18 evaluation + 4 support scenarios, 7 settings."""
     path = tmp_path_factory.mktemp("synthetic") / "results.duckdb"
-    return build_synthetic_warehouse(path, n_runs_per_size=2, n_scenarios=18, settings=small_settings(), seed=3)
+    return build_synthetic_warehouse(
+        path, n_runs_per_size=2, n_scenarios=18, settings=small_settings(), seed=3
+    )
 
 
 @pytest.fixture()

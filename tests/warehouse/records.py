@@ -11,7 +11,9 @@ from models.forecast import JointForecast
 from planner.records import CandidateSet, RecordedOutcomes, RunScores, SettingDecisions
 from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting, study_settings
 
-SETTINGS: tuple[Setting, ...] = tuple(s for s in study_settings() if s.setting_id in ("tau1-lam1-fp1-h6", "tau4-lam0-fp1-h6"))
+SETTINGS: tuple[Setting, ...] = tuple(
+    s for s in study_settings() if s.setting_id in ("tau1-lam1-fp1-h6", "tau4-lam0-fp1-h6")
+)
 
 
 def make_scenario(scenario_id: str, n_routes: int = 2, n_traffic: int = 3, seed: int = 0) -> Scenario:
@@ -82,7 +84,9 @@ def make_run_records(scenario: Scenario, candidates: CandidateSet, seed: int = 0
     rng = np.random.default_rng(seed)
     c, r, s, t = len(candidates.candidate_ids), len(scenario.routes), len(FOOTPRINT_SCALES), len(SETTINGS)
     probs = rng.dirichlet(np.ones(6))
-    joint = JointForecast(rng.normal(0, 5, (6, 60, 2)), rng.normal(0, 5, (6, scenario.n_traffic, 60, 2)), probs)
+    joint = JointForecast(
+        rng.normal(0, 5, (6, 60, 2)), rng.normal(0, 5, (6, scenario.n_traffic, 60, 2)), probs
+    )
     distance = rng.uniform(0.5, 12, (c, 6))
     supported = distance.min(axis=1) < 8
     fallback = np.array([not supported[candidates.route_index == k].all() for k in range(r)])
@@ -111,7 +115,9 @@ def make_run_records(scenario: Scenario, candidates: CandidateSet, seed: int = 0
     return joint, scores, decisions
 
 
-def shard_tables(run_id: str, scenario_ids: tuple[str, ...], *, train_size: int = 1000, seed: int = 0) -> dict[str, pa.Table]:
+def shard_tables(
+    run_id: str, scenario_ids: tuple[str, ...], *, train_size: int = 1000, seed: int = 0
+) -> dict[str, pa.Table]:
     """A complete shard: run and setting rows, scenario-level tables and run facts for each scenario."""
     parts = [{"runs": run_row(run_id, train_size, seed, 9.5), "settings": setting_rows(SETTINGS)}]
     for k, sid in enumerate(scenario_ids):
@@ -119,8 +125,12 @@ def shard_tables(run_id: str, scenario_ids: tuple[str, ...], *, train_size: int 
         candidates = make_candidates(scenario, seed=k)
         parts.append(
             scenario_tables(
-                scenario, candidates, make_outcomes(candidates, seed=k),
-                split_role="evaluation", stratum="converging_single", source_path=f"/data/{sid}.parquet",
+                scenario,
+                candidates,
+                make_outcomes(candidates, seed=k),
+                split_role="evaluation",
+                stratum="converging_single",
+                source_path=f"/data/{sid}.parquet",
             )
         )
         joint, scores, decisions = make_run_records(scenario, candidates, seed=1000 * seed + k)

@@ -20,7 +20,14 @@ def _replace(table: pa.Table, column: str, values: list) -> pa.Table:
 
 
 def _setting(**overrides) -> pa.Table:
-    row = {"setting_id": "x", "tau_m": 1.0, "coupling_lambda": 0.5, "footprint_scale": 1.0, "horizon_s": 6.0, "kind": "grid"}
+    row = {
+        "setting_id": "x",
+        "tau_m": 1.0,
+        "coupling_lambda": 0.5,
+        "footprint_scale": 1.0,
+        "horizon_s": 6.0,
+        "kind": "grid",
+    }
     row.update(overrides)
     return pa.table({k: [v] for k, v in row.items()})
 
@@ -36,9 +43,19 @@ def _setting(**overrides) -> pa.Table:
         ({"horizon_s": 0.0}, "horizon_s > 0"),
         ({"kind": "sweep"}, "kind"),
     ],
-    ids=["tau-zero", "tau-negative", "lambda-above-1", "lambda-negative", "footprint-zero", "horizon-zero", "bad-kind"],
+    ids=[
+        "tau-zero",
+        "tau-negative",
+        "lambda-above-1",
+        "lambda-negative",
+        "footprint-zero",
+        "horizon-zero",
+        "bad-kind",
+    ],
 )
-def test_settings_checks_reject_bad_values(memory_con: duckdb.DuckDBPyConnection, overrides: dict, message: str) -> None:
+def test_settings_checks_reject_bad_values(
+    memory_con: duckdb.DuckDBPyConnection, overrides: dict, message: str
+) -> None:
     with pytest.raises(WarehouseError, match=rf"table settings: .*CHECK.*{message}"):
         write_dimension(memory_con, "settings", _setting(**overrides))
     assert memory_con.execute("select count(*) from settings").fetchall() == [(0,)]
@@ -47,7 +64,9 @@ def test_settings_checks_reject_bad_values(memory_con: duckdb.DuckDBPyConnection
 def test_probability_outside_unit_interval_is_rejected(memory_con: duckdb.DuckDBPyConnection) -> None:
     tables = shard_tables(RUN, ("a",))
     p = tables["mode_probs"].column("p").to_pylist()
-    tables["mode_probs"] = _replace(tables["mode_probs"], "p", [1.5, -0.5] + [0.0] * 4)  # sums to 1, out of range
+    tables["mode_probs"] = _replace(
+        tables["mode_probs"], "p", [1.5, -0.5] + [0.0] * 4
+    )  # sums to 1, out of range
     assert abs(sum(p) - 1) < 1e-9
     with pytest.raises(WarehouseError, match=r"table mode_probs: .*CHECK.*p >= 0"):
         write_shard(memory_con, RUN, "s0", tables)
@@ -82,7 +101,9 @@ def test_duplicate_fact_keys_are_rejected(memory_con: duckdb.DuckDBPyConnection)
     tables = shard_tables(RUN, ("a",))
     support = tables["route_support"]
     tables["route_support"] = pa.concat_tables([support, support])
-    with pytest.raises(WarehouseError, match=r"table route_support: .*(PRIMARY KEY|primary key|duplicate key)"):
+    with pytest.raises(
+        WarehouseError, match=r"table route_support: .*(PRIMARY KEY|primary key|duplicate key)"
+    ):
         write_shard(memory_con, RUN, "s0", tables)
 
 
@@ -124,6 +145,8 @@ def test_unknown_table_and_wrong_columns_are_named(memory_con: duckdb.DuckDBPyCo
 def test_shard_rows_of_another_run_are_rejected(memory_con: duckdb.DuckDBPyConnection) -> None:
     tables = shard_tables(RUN, ("a",))
     probs = tables["mode_probs"]
-    tables["mode_probs"] = probs.set_column(0, "run_id", pc.if_else(pc.equal(probs.column("mode"), 0), "other", RUN))
+    tables["mode_probs"] = probs.set_column(
+        0, "run_id", pc.if_else(pc.equal(probs.column("mode"), 0), "other", RUN)
+    )
     with pytest.raises(WarehouseError, match="holds rows of run other"):
         write_shard(memory_con, RUN, "s0", tables)

@@ -12,10 +12,28 @@ from warehouse.errors import MissingWarehouseError, WarehouseError
 from warehouse.migrations import SCHEMA_VERSION, VIEW_ORDER, migrate, migration_files
 
 CONTRACT_TABLES = (
-    "schema_version", "runs", "scenarios", "routes", "candidates", "settings", "mode_probs",
-    "av_mode_distances", "candidate_support", "route_support", "traffic_costs", "fallback_costs",
-    "recorded_outcomes", "route_decisions", "route_comparisons", "forecast_metrics", "map_geometry",
-    "candidate_paths", "forecast_paths", "failures", "ingest_shards", "intervals",
+    "schema_version",
+    "runs",
+    "scenarios",
+    "routes",
+    "candidates",
+    "settings",
+    "mode_probs",
+    "av_mode_distances",
+    "candidate_support",
+    "route_support",
+    "traffic_costs",
+    "fallback_costs",
+    "recorded_outcomes",
+    "route_decisions",
+    "route_comparisons",
+    "forecast_metrics",
+    "map_geometry",
+    "candidate_paths",
+    "forecast_paths",
+    "failures",
+    "ingest_shards",
+    "intervals",
 )
 
 
@@ -29,7 +47,9 @@ def test_migrations_are_recorded_once_in_order(memory_con: duckdb.DuckDBPyConnec
 
 def test_every_contract_table_and_view_exists(memory_con: duckdb.DuckDBPyConnection) -> None:
     tables = {r[0] for r in memory_con.execute("select table_name from duckdb_tables()").fetchall()}
-    views = {r[0] for r in memory_con.execute("select view_name from duckdb_views() where not internal").fetchall()}
+    views = {
+        r[0] for r in memory_con.execute("select view_name from duckdb_views() where not internal").fetchall()
+    }
     assert set(CONTRACT_TABLES) <= tables
     assert set(VIEW_ORDER) <= views
 

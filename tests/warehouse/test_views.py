@@ -36,25 +36,44 @@ def reference_weights(p: np.ndarray, d: np.ndarray, tau: float, lam: float) -> t
 
 
 # Each example writes its own run and setting ids, so sharing the fixture's connection is safe.
-def _insert_case(con: duckdb.DuckDBPyConnection, p: np.ndarray, d: np.ndarray, tau: float, lam: float) -> tuple[str, str]:
+def _insert_case(
+    con: duckdb.DuckDBPyConnection, p: np.ndarray, d: np.ndarray, tau: float, lam: float
+) -> tuple[str, str]:
     n = next(_counter)
     run_id, setting_id = f"r{n}", f"s{n}"
     con.execute("insert or ignore into scenarios values ('sc', 'evaluation', 'x', 'austin', 1, 1, 1.0, null)")
     con.execute("insert or ignore into routes values ('sc', 'r0', 0, 10.0, 1)")
     con.execute("insert or ignore into candidates values ('sc', 'c0', 'r0', 0, 0, 0, 10, -0.2, 0.1)")
-    con.execute("insert into runs values (?, 1000, 0, 'trained', null, null, 9.0, null, null, null)", [run_id])
-    write_dimension(con, "settings", pa.table({
-        "setting_id": [setting_id], "tau_m": [tau], "coupling_lambda": [lam],
-        "footprint_scale": [1.0], "horizon_s": [6.0], "kind": ["grid"],
-    }))
-    con.executemany("insert into mode_probs values (?, 'sc', ?, ?)", [[run_id, m, float(p[m])] for m in range(6)])
+    con.execute(
+        "insert into runs values (?, 1000, 0, 'trained', null, null, 9.0, null, null, null)", [run_id]
+    )
+    write_dimension(
+        con,
+        "settings",
+        pa.table(
+            {
+                "setting_id": [setting_id],
+                "tau_m": [tau],
+                "coupling_lambda": [lam],
+                "footprint_scale": [1.0],
+                "horizon_s": [6.0],
+                "kind": ["grid"],
+            }
+        ),
+    )
     con.executemany(
-        "insert into av_mode_distances values (?, 'sc', 'c0', ?, ?)", [[run_id, m, float(d[m])] for m in range(6)]
+        "insert into mode_probs values (?, 'sc', ?, ?)", [[run_id, m, float(p[m])] for m in range(6)]
+    )
+    con.executemany(
+        "insert into av_mode_distances values (?, 'sc', 'c0', ?, ?)",
+        [[run_id, m, float(d[m])] for m in range(6)],
     )
     return run_id, setting_id
 
 
-def _view_weights(con: duckdb.DuckDBPyConnection, run_id: str, setting_id: str) -> tuple[np.ndarray, np.ndarray]:
+def _view_weights(
+    con: duckdb.DuckDBPyConnection, run_id: str, setting_id: str
+) -> tuple[np.ndarray, np.ndarray]:
     rows = con.execute(
         "select arm, mode, weight from candidate_weights where run_id = ? and setting_id = ? order by arm, mode",
         [run_id, setting_id],
@@ -144,7 +163,8 @@ def test_effects_average_routes_then_scenarios(synthetic_con) -> None:
     setting = "tau1-lam1-fp1-h6"
     routes = synthetic_con.execute(
         "select run_id, scenario_id, regret_control - regret_joint, selection_changed from route_contrasts "
-        "where setting_id = ?", [setting],
+        "where setting_id = ?",
+        [setting],
     ).fetchall()
     by_run: dict[str, dict[str, list[float]]] = {}
     changed: dict[str, list[bool]] = {}
@@ -152,7 +172,8 @@ def test_effects_average_routes_then_scenarios(synthetic_con) -> None:
         by_run.setdefault(run_id, {}).setdefault(scenario_id, []).append(diff)
         changed.setdefault(run_id, []).append(sel)
     effects = dict(
-        (r, (d, rate, n)) for r, d, rate, n in synthetic_con.execute(
+        (r, (d, rate, n))
+        for r, d, rate, n in synthetic_con.execute(
             "select run_id, regret_diff, selection_change_rate, n_scenarios from run_effects where setting_id = ?",
             [setting],
         ).fetchall()
@@ -168,9 +189,9 @@ def test_identical_selections_give_exact_zero_regret_difference(synthetic_con) -
     nonzero = synthetic_con.execute(
         "select count(*) from route_contrasts where not selection_changed and regret_control <> regret_joint"
     ).fetchall()[0][0]
-    zeros = synthetic_con.execute(
-        "select count(*) from scenario_effects where regret_diff = 0"
-    ).fetchall()[0][0]
+    zeros = synthetic_con.execute("select count(*) from scenario_effects where regret_diff = 0").fetchall()[
+        0
+    ][0]
     assert nonzero == 0
     assert zeros > 0
 

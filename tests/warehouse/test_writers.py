@@ -28,7 +28,9 @@ def table_contents(con: duckdb.DuckDBPyConnection) -> dict[str, list[tuple]]:
     """Every base table's rows, sorted, without timestamps: equal contents means equal warehouses."""
     out = {}
     for (name,) in con.execute("select table_name from duckdb_tables() order by table_name").fetchall():
-        cols = [d[0] for d in con.execute(f"select * from {name} limit 0").description if d[0] not in _TIMESTAMPS]
+        cols = [
+            d[0] for d in con.execute(f"select * from {name} limit 0").description if d[0] not in _TIMESTAMPS
+        ]
         out[name] = sorted(con.execute(f"select {', '.join(cols)} from {name}").fetchall(), key=repr)
     return out
 
