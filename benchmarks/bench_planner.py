@@ -30,7 +30,7 @@ from planner.candidates import generate_candidates  # noqa: E402
 from planner.config import PlannerConfig  # noqa: E402
 from planner.costs import clearance_term, collision_term  # noqa: E402
 from planner.evaluate import evaluate_scenario  # noqa: E402
-from planner.fallback import expected_clearance_term, expected_collision  # noqa: E402
+from planner.fallback import fallback_terms  # noqa: E402
 from planner.geometry import box_corners_m, box_tracks, sat_separation_m, sat_separation_near_m  # noqa: E402
 from planner.settings import study_settings  # noqa: E402
 
@@ -114,8 +114,7 @@ def bench_cost_core(repeats: int, loop_pairs: int) -> None:
         closest = sep[:, :, :n_joint].reshape(1, N_CAND, N_MODES, N_ACTORS, N_STEPS).min(axis=3)
         collision_term(closest), clearance_term(closest, 4.0)
         per_mode = sep[:, :, n_joint:].reshape(1, N_CAND, N_ACTORS, N_MODES, N_STEPS)
-        expected_collision(per_mode.min(axis=-1) <= 0, probs)
-        expected_clearance_term(np.maximum(per_mode, 0), probs, 4.0)
+        fallback_terms(per_mode, probs, 4.0)  # exact any-collision and closest-clearance expectations
 
     print(f"  pruned SAT + cost reductions + exact fallback: {median_ms(full_core, repeats)}")
 

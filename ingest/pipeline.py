@@ -10,7 +10,6 @@ import json
 import logging
 import os
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -130,10 +129,13 @@ def train_runs(
     data: StudyData | None = None,
     train_sizes: Sequence[int] | None = None,
     seeds: Sequence[int] | None = None,
+    executor: Executor | None = None,
 ) -> None:
     """Train the joint and marginal model of every requested run; finished runs return at once.
 
-    Jobs run side by side, one torch thread each (measured faster than one job on two threads).
+    Jobs run side by side, one torch thread each (measured faster than one job on two threads), on
+    a local process pool by default or on the given executor (e.g. Ray: checkpoints are written to
+    `config.checkpoint_path`, so a cluster's workers need that folder on shared storage).
     """
     data = data or load_study_data(config, prepare_data(config))
     sizes = list(train_sizes or config.splits.train_sizes)
@@ -145,30 +147,19 @@ def train_runs(
         train = [data.scenarios[i] for i in data.plan.train_ids_by_size[size]]
         for seed in seeds or config.seeds:
             for kind in ("joint", "marginal"):
-                jobs.append(
-                    (
-                        config.train,
-                        kind,
-                        size,
-                        seed,
-                        train,
-                        val,
-                        config.checkpoint_path(run_id(size, seed), kind),
-                    )
-                )
+                path = config.checkpoint_path(run_id(size, seed), kind)
+                jobs.append((config.train, kind, size, seed, train, val, path))
+    own = executor is None
     workers = max(1, min(config.evaluate.workers, len(jobs)))
-    if workers == 1:
-        for job in tqdm(jobs, desc="training runs", unit="model"):
-            _train_job((*job, True))
-        return
-    with ProcessPoolExecutor(workers) as pool:
-        for _ in tqdm(
-            pool.map(_train_job, [(*j, False) for j in jobs]),
-            total=len(jobs),
-            desc="training runs",
-            unit="model",
-        ):
+    executor = executor or LocalExecutor(workers)
+    per_epoch_bars = own and workers == 1  # inner bars only where they cannot interleave
+    try:
+        results = executor.map(_train_job, [((*job, per_epoch_bars),) for job in jobs])
+        for _ in tqdm(results, total=len(jobs), desc="training runs", unit="model"):
             pass
+    finally:
+        if own:
+            executor.close()
 
 
 # --- evaluation -----------------------------------------------------------------------------------

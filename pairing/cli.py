@@ -48,10 +48,13 @@ def _cmd_params(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from ingest.pipeline import train_runs
 
+    from ingest.executors import make_executor
+
     config = load_config(args.config, work_dir=args.work_dir)
     sizes = [args.train_size] if args.train_size else None
     seeds = [args.seed] if args.seed is not None else None
-    train_runs(config, train_sizes=sizes, seeds=seeds)
+    with make_executor(args.executor, max(1, config.evaluate.workers), args.address) as executor:
+        train_runs(config, train_sizes=sizes, seeds=seeds, executor=executor)
     return 0
 
 
@@ -185,11 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
                 help="no fixed pair: the control re-pairs all six modes",
             )
             p.add_argument("--train-size", type=int, help="training size recorded for the external run")
+        if name in ("train", "evaluate"):
             p.add_argument(
                 "--executor",
                 choices=("local", "ray"),
                 default="local",
-                help="where per-shard work runs (default: local process pool)",
+                help="where training jobs / per-shard work run (default: local process pool)",
             )
             p.add_argument("--address", help="Ray cluster address (with --executor ray)")
         p.set_defaults(func=func)

@@ -55,15 +55,40 @@ def path_headings_rad(
     `start_heading_rad` (...) is used, so a stationary actor keeps its observed orientation.
     """
     xy = np.asarray(xy_m, dtype=np.float64)
-    start = np.broadcast_to(np.asarray(start_xy_m, dtype=np.float64)[..., None, :], xy.shape[:-2] + (1, 2))
-    steps = np.diff(np.concatenate([start, xy], axis=-2), axis=-2)  # (..., T, 2)
-    raw = np.arctan2(steps[..., 1], steps[..., 0])
-    moving = np.hypot(steps[..., 0], steps[..., 1]) > min_step_m
-    t_index = np.arange(xy.shape[-2])
+    start = np.broadcast_to(np.asarray(start_xy_m, dtype=np.float64), xy.shape[:-2] + (2,))
+    n_steps = xy.shape[-2]
+    # Steps per coordinate into contiguous arrays (strided (..., T, 2) components make hypot slow).
+    step_x, step_y = np.empty(xy.shape[:-1]), np.empty(xy.shape[:-1])
+    for k, step in enumerate((step_x, step_y)):
+        np.subtract(xy[..., :1, k], start[..., None, k], out=step[..., :1])
+        np.subtract(xy[..., 1:, k], xy[..., :-1, k], out=step[..., 1:])
+    raw = np.arctan2(step_y, step_x)
+    moving = _longer_than(step_x, step_y, min_step_m)
+    t_index = np.arange(n_steps)
     last_moving = np.maximum.accumulate(np.where(moving, t_index, -1), axis=-1)
-    filled = np.take_along_axis(raw, np.maximum(last_moving, 0), axis=-1)
+    # The heading at the last moving step, gathered through flat indices.
+    filled = raw
+    if raw.size:
+        row_start = (np.arange(raw.size // n_steps) * n_steps).reshape(raw.shape[:-1] + (1,))
+        filled = np.take(raw.reshape(-1), row_start + np.maximum(last_moving, 0))
     fallback = np.broadcast_to(np.asarray(start_heading_rad, dtype=np.float64)[..., None], filled.shape)
     return np.where(last_moving >= 0, filled, fallback)
+
+
+def _longer_than(dx: np.ndarray, dy: np.ndarray, length_m: float) -> NDArrayBool:
+    """hypot(dx, dy) > length_m, elementwise, with the slow hypot only near the threshold.
+
+    The squared length decides every step clearly (relative 1e-9) away from the threshold; those
+    within it, and non-finite ones, get the exact comparison.
+    """
+    if length_m <= 0:
+        return np.hypot(dx, dy) > length_m
+    squared = dx * dx + dy * dy
+    longer = squared > (length_m * (1.0 + 1e-9)) ** 2
+    unclear = ~longer & ~(squared < (length_m * (1.0 - 1e-9)) ** 2)
+    if unclear.any():
+        longer[unclear] = np.hypot(dx[unclear], dy[unclear]) > length_m
+    return longer
 
 
 @dataclass(frozen=True)
@@ -222,15 +247,37 @@ def sat_overlap_gap(
     return sep <= 0, np.maximum(sep, 0)
 
 
-def _window_boxes(t: BoxTracks, window: int, reach: np.ndarray) -> np.ndarray:
-    """Axis-aligned bounds (N, W, 4) of each track's centers per window of steps, grown by `reach` (N,)."""
-    n, steps = t.x_m.shape
-    n_win = -(-steps // window)
-    pad = n_win * window - steps
-    x = np.pad(t.x_m, ((0, 0), (0, pad)), mode="edge").reshape(n, n_win, window)
-    y = np.pad(t.y_m, ((0, 0), (0, pad)), mode="edge").reshape(n, n_win, window)
+def _window_extremes(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-window minimum and maximum (N, W) of values (N, W * window), one offset at a time.
+
+    A reduction over a short last axis is slow in numpy; folding the `window` strided columns into
+    a running minimum/maximum is several times faster and gives the same values.
+    """
+    n = values.shape[0]
+    folded = values.reshape(n, -1, window)
+    low, high = folded[..., 0].copy(), folded[..., 0].copy()
+    for k in range(1, window):
+        np.minimum(low, folded[..., k], out=low)
+        np.maximum(high, folded[..., k], out=high)
+    return low, high
+
+
+def _padded_steps(values: np.ndarray, padded_steps: int) -> np.ndarray:
+    """Extend values (N, T) to (N, padded_steps) by repeating the last step (no copy without padding)."""
+    pad = padded_steps - values.shape[1]
+    return values if pad == 0 else np.pad(values, ((0, 0), (0, pad)), mode="edge")
+
+
+def _window_boxes(t: BoxTracks, window: int, reach: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Axis-aligned center bounds x_min, y_min, x_max, y_max (each (N, W)) per window, grown by reach (N,).
+
+    Bounds of each track's centers over each window of steps.
+    """
+    padded = -(-t.n_steps // window) * window
+    x_lo, x_hi = _window_extremes(_padded_steps(t.x_m, padded), window)
+    y_lo, y_hi = _window_extremes(_padded_steps(t.y_m, padded), window)
     r = reach[:, None]
-    return np.stack([x.min(-1) - r, y.min(-1) - r, x.max(-1) + r, y.max(-1) + r], axis=-1)
+    return x_lo - r, y_lo - r, x_hi + r, y_hi + r
 
 
 def sat_separation_near_m(
@@ -240,62 +287,105 @@ def sat_separation_near_m(
 
     For costs that saturate beyond a distance (the clearance margin): per window of steps, a pair
     whose center bounds, grown by sqrt(2) (bounding radii at the largest scale + cutoff), do not
-    touch is skipped; the test runs on the remaining (pair, window) blocks only.
+    touch is skipped; the test runs on the remaining (pair, window) blocks only, gathered as whole
+    windows of contiguous steps (the same arithmetic as `sat_separation_m`, so the same values).
     """
     if a.n_steps != b.n_steps:
         raise ValueError(f"box tracks differ in steps: {a.n_steps} vs {b.n_steps}")
     dtype = np.result_type(a.x_m.dtype, b.x_m.dtype)
     scale_arr = np.asarray(scales, dtype=dtype)
-    steps = a.n_steps
-    out = np.full((len(scale_arr), a.n_tracks, b.n_tracks, steps), np.inf, dtype=dtype)
-    if a.n_tracks == 0 or b.n_tracks == 0:
-        return out
+    steps, n_a, n_b = a.n_steps, a.n_tracks, b.n_tracks
+    if n_a == 0 or n_b == 0:
+        return np.full((len(scale_arr), n_a, n_b, steps), np.inf, dtype=dtype)
+    n_win = -(-steps // window_steps)
+    padded = n_win * window_steps
     # The SAT separation is at least |d| / sqrt(2) - (R_a + R_b) (R: bounding radii; the larger of
     # the projections of d on a's two orthogonal axes is >= |d| / sqrt(2)), so a pair whose centers
     # stay sqrt(2) (cutoff + R_a + R_b) apart in x or y is separated by more than the cutoff.
     s_max = float(scale_arr.max())
     ra = np.sqrt(2.0) * (s_max * np.hypot(a.half_length_m[:, 0], a.half_width_m[:, 0]) + cutoff_m)
     rb = np.sqrt(2.0) * s_max * np.hypot(b.half_length_m[:, 0], b.half_width_m[:, 0])
-    wa, wb = _window_boxes(a, window_steps, ra), _window_boxes(b, window_steps, rb)
-    touch = (
-        (wa[:, None, :, 0] <= wb[None, :, :, 2])
-        & (wb[None, :, :, 0] <= wa[:, None, :, 2])
-        & (wa[:, None, :, 1] <= wb[None, :, :, 3])
-        & (wb[None, :, :, 1] <= wa[:, None, :, 3])
-    )  # (Na, Nb, W)
+    (ax0, ay0, ax1, ay1), (bx0, by0, bx1, by1) = (
+        _window_boxes(a, window_steps, ra),
+        _window_boxes(b, window_steps, rb),
+    )
+    touch = np.less_equal(ax0[:, None], bx1[None])  # (Na, Nb, W)
+    scratch = np.empty_like(touch)
+    for lo, hi in ((bx0[None], ax1[:, None]), (ay0[:, None], by1[None]), (by0[None], ay1[:, None])):
+        np.less_equal(lo, hi, out=scratch)
+        np.logical_and(touch, scratch, out=touch)
+    out = np.full((len(scale_arr), n_a * n_b * n_win, window_steps), np.inf, dtype=dtype)
     i, j, w = np.nonzero(touch)
-    if i.size == 0:
-        return out
-    t = np.minimum(w[:, None] * window_steps + np.arange(window_steps)[None, :], steps - 1)  # (P, window)
-    # Flat indices once; np.take on raveled arrays is much cheaper than 2-D fancy indexing.
-    lin_a, lin_b = i[:, None] * steps + t, j[:, None] * steps + t
-    lin_out = (i[:, None] * b.n_tracks + j[:, None]) * steps + t
+    if i.size:
+        _near_blocks(a, b, scale_arr, i, j, w, window_steps, out)
+    out = out.reshape(len(scale_arr), n_a, n_b, padded)
+    return out if padded == steps else np.ascontiguousarray(out[..., :steps])
 
-    def take(arr: np.ndarray, lin: np.ndarray) -> np.ndarray:
-        return np.take(arr.reshape(-1), lin)
 
-    dx = take(b.x_m, lin_b) - take(a.x_m, lin_a)
-    dy = take(b.y_m, lin_b) - take(a.y_m, lin_a)
-    ac, asn, bc, bs = take(a.cos, lin_a), take(a.sin, lin_a), take(b.cos, lin_b), take(b.sin, lin_b)
-    cd = np.abs(ac * bc + asn * bs)
-    sd = np.abs(ac * bs - asn * bc)
-    ahl, ahw, bhl, bhw = a.half_length_m[i], a.half_width_m[i], b.half_length_m[j], b.half_width_m[j]
-    proj = (
-        np.abs(dx * ac + dy * asn),
-        np.abs(dy * ac - dx * asn),
-        np.abs(dx * bc + dy * bs),
-        np.abs(dy * bc - dx * bs),
-    )
-    rad = (
-        ahl + bhl * cd + bhw * sd,
-        ahw + bhl * sd + bhw * cd,
-        bhl + ahl * cd + ahw * sd,
-        bhw + ahl * sd + ahw * cd,
-    )
-    flat_out = out.reshape(len(scale_arr), -1)
+def _near_blocks(
+    a: BoxTracks,
+    b: BoxTracks,
+    scale_arr: np.ndarray,
+    i: np.ndarray,
+    j: np.ndarray,
+    w: np.ndarray,
+    window: int,
+    out: np.ndarray,
+) -> None:
+    """SAT separations of the (a-track i, b-track j, window w) blocks (P,) into out (S, Na Nb W, window).
+
+    Windows are gathered as whole rows of `window` steps (tracks padded by repeating the last step),
+    and every intermediate lives in one of a few (P, window) buffers.
+    """
+    dtype = out.dtype
+    n_win = -(-a.n_steps // window)
+    padded = n_win * window
+    row_a, row_b = i * n_win + w, j * n_win + w
+
+    def rows(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+        return np.take(_padded_steps(values, padded).reshape(-1, window), index, axis=0).astype(
+            dtype, copy=False
+        )
+
+    ax, ay, ac, asn = (rows(v, row_a) for v in (a.x_m, a.y_m, a.cos, a.sin))
+    dx, dy, bc, bs = (rows(v, row_b) for v in (b.x_m, b.y_m, b.cos, b.sin))
+    np.subtract(dx, ax, out=dx)
+    np.subtract(dy, ay, out=dy)
+    tmp = ax  # ax and ay are free again: reuse them as scratch
+    cd, sd = np.multiply(ac, bc), np.multiply(ac, bs)
+    np.multiply(asn, bs, out=tmp)
+    np.add(cd, tmp, out=cd)
+    np.abs(cd, out=cd)
+    np.multiply(asn, bc, out=tmp)
+    np.subtract(sd, tmp, out=sd)
+    np.abs(sd, out=sd)
+    proj = [np.empty_like(dx) for _ in range(4)]
+    for k, (u, v, cu, cv, minus) in enumerate(
+        ((dx, dy, ac, asn, False), (dy, dx, ac, asn, True), (dx, dy, bc, bs, False), (dy, dx, bc, bs, True))
+    ):
+        np.multiply(u, cu, out=proj[k])
+        np.multiply(v, cv, out=tmp)
+        (np.subtract if minus else np.add)(proj[k], tmp, out=proj[k])
+        np.abs(proj[k], out=proj[k])
+    ahl, ahw = a.half_length_m[i].astype(dtype, copy=False), a.half_width_m[i].astype(dtype, copy=False)
+    bhl, bhw = b.half_length_m[j].astype(dtype, copy=False), b.half_width_m[j].astype(dtype, copy=False)
+    rad = [ac, asn, bc, bs]  # the direction cosines are no longer needed: reuse them for the radii
+    for r, (own, hl, hw, c1, c2) in zip(
+        rad,
+        ((ahl, bhl, bhw, cd, sd), (ahw, bhl, bhw, sd, cd), (bhl, ahl, ahw, cd, sd), (bhw, ahl, ahw, sd, cd)),
+        strict=True,
+    ):
+        np.multiply(hl, c1, out=r)
+        np.add(own, r, out=r)
+        np.multiply(hw, c2, out=tmp)
+        np.add(r, tmp, out=r)
+    row_out = (i * b.n_tracks + j) * n_win + w
+    sep = dx  # the offsets are no longer needed
     for k, s in enumerate(scale_arr):
-        sep = proj[0] - s * rad[0]
+        np.multiply(rad[0], s, out=sep)
+        np.subtract(proj[0], sep, out=sep)
         for p, r in zip(proj[1:], rad[1:], strict=True):
-            np.maximum(sep, p - s * r, out=sep)
-        flat_out[k, lin_out] = sep
-    return out
+            np.multiply(r, s, out=tmp)
+            np.subtract(p, tmp, out=tmp)
+            np.maximum(sep, tmp, out=sep)
+        out[k, row_out] = sep

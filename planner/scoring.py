@@ -17,7 +17,7 @@ from models.forecast import N_MODES, JointForecast, MarginalForecast
 from planner.conditioning import mean_distance_m
 from planner.config import PlannerConfig
 from planner.costs import clearance_term, collision_term
-from planner.fallback import expected_clearance_term, expected_collision
+from planner.fallback import fallback_terms
 from planner.footprints import candidate_tracks, predicted_traffic_tracks
 from planner.geometry import concat_tracks, sat_separation_near_m
 from planner.records import CandidateSet, RunScores
@@ -81,7 +81,10 @@ def score_run(
     n_joint = N_MODES * n_actors
     closest = sep[:, :, :n_joint].reshape(len(scales), n_cand, N_MODES, n_actors, n_steps).min(axis=3)
     per_mode = sep[:, :, n_joint:].reshape(len(scales), n_cand, n_actors, N_MODES, n_steps)
-    probs = np.asarray(marginal.traffic_probs, dtype=np.float64)
+    # Both fallback expectations from one scan of the signed separations.
+    fallback_collision, fallback_clearance = fallback_terms(
+        per_mode, marginal.traffic_probs, config.clearance_margin_m
+    )
     return RunScores(
         footprint_scales=scales,
         av_mode_distance_m=distance,
@@ -89,8 +92,6 @@ def score_run(
         route_fallback=fallback,
         traffic_collision=collision_term(closest),
         traffic_clearance_cost=clearance_term(closest, config.clearance_margin_m),
-        fallback_collision=expected_collision(per_mode.min(axis=-1) <= 0, probs),
-        fallback_clearance_cost=expected_clearance_term(
-            np.maximum(per_mode, 0), probs, config.clearance_margin_m
-        ),
+        fallback_collision=fallback_collision,
+        fallback_clearance_cost=fallback_clearance,
     )

@@ -122,3 +122,34 @@ def test_ray_executor_writes_the_same_records_as_the_local_pool(tiny) -> None:
     )
     for table in COMPARED_TABLES:
         assert local_rows[table] == ray_rows[table], table
+
+
+def test_training_dispatched_to_ray_gives_the_local_weights(tmp_path: Path) -> None:
+    """`pairing train --executor ray`: the same seed gives bit-identical checkpoints on either executor."""
+    pytest.importorskip("ray")
+    import dataclasses
+
+    import torch
+
+    from ingest.executors import RayExecutor
+    from ingest.pipeline import train_runs
+
+    text = packaged_config("demo").read_text()
+    for key, value in {"synth_train": "12", "synth_val": "12", "train_sizes": "[4, 8]", "n_checkpoint_val": "2",
+                       "n_support_dev": "2", "n_evaluation": "4", "max_epochs": "1", "workers": "1"}.items():  # fmt: skip
+        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
+        assert n == 1, key
+    (tmp_path / "tiny.toml").write_text(text)
+    config = load_config(tmp_path / "tiny.toml", work_dir=tmp_path / "local")
+    data = load_study_data(config, prepare_data(config))
+    on_ray = dataclasses.replace(config, work_dir=tmp_path / "ray")
+    with LocalExecutor(1) as local:
+        train_runs(config, data, train_sizes=[4], seeds=[17], executor=local)
+    with RayExecutor(workers=2) as ray_executor:
+        train_runs(on_ray, data, train_sizes=[4], seeds=[17], executor=ray_executor)
+    for kind in ("joint", "marginal"):
+        a = torch.load(config.checkpoint_path("n4-s17", kind), weights_only=False)
+        b = torch.load(on_ray.checkpoint_path("n4-s17", kind), weights_only=False)
+        weights_a, weights_b = a["best_model_state"], b["best_model_state"]
+        assert weights_a.keys() == weights_b.keys()
+        assert all(torch.equal(weights_a[k], weights_b[k]) for k in weights_a), kind

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.costs import clearance_penalty
-from planner.fallback import expected_clearance_term, expected_collision
+from planner.fallback import expected_clearance_term, expected_collision, fallback_terms
 
 MARGIN_M = 4.0
 
@@ -71,3 +71,41 @@ def test_expectation_is_not_a_product_of_per_actor_expectations():
     probs = np.full((2, 2), 0.5)
     expected = 0.75 * clearance_penalty(1.0, MARGIN_M)
     np.testing.assert_allclose(expected_clearance_term(clearance, probs, MARGIN_M), expected)
+
+
+@given(small_cases(), st.floats(-1.0, 0.0))
+@settings(max_examples=60, deadline=None)
+def test_one_pass_terms_from_signed_separations_equal_both_expectations(case, overlap_depth_m):
+    clearance, overlap, probs = case
+    # Signed separations: overlapping modes get a non-positive value at one step.
+    signed = clearance.copy()
+    signed[..., 0] = np.where(overlap, overlap_depth_m, signed[..., 0])
+    collision, clear = fallback_terms(signed, probs, MARGIN_M)
+    ever = signed.min(axis=-1) <= 0
+    np.testing.assert_array_equal(collision, expected_collision(ever, probs))
+    np.testing.assert_array_equal(clear, expected_clearance_term(np.maximum(signed, 0), probs, MARGIN_M))
+    np.testing.assert_array_equal(clear, expected_clearance_term(signed, probs, MARGIN_M))
+    e_col, e_clear = brute_force(np.maximum(signed, 0), ever, probs)
+    np.testing.assert_allclose([collision, clear], [e_col, e_clear], atol=1e-12)
+
+
+def test_one_pass_terms_keep_leading_axes():
+    rng = np.random.default_rng(3)
+    signed = rng.uniform(-1, 6, size=(2, 3, 3, 2, 5))
+    probs = rng.dirichlet(np.ones(2), size=3)
+    collision, clear = fallback_terms(signed, probs, MARGIN_M)
+    assert collision.shape == clear.shape == (2, 3)
+    np.testing.assert_array_equal(collision, expected_collision(signed.min(axis=-1) <= 0, probs))
+    np.testing.assert_array_equal(clear, expected_clearance_term(np.maximum(signed, 0), probs, MARGIN_M))
+
+
+def test_float32_values_compare_against_the_margin_as_float64():
+    # float32(4.1) lies just below 4.1: inside the margin (a tiny penalty), as its float64 value is.
+    clearance = np.full((1, 2, 3), 4.1, dtype=np.float32)
+    probs = np.array([[0.5, 0.5]])
+    for margin_m in (4.1, 4.0, 5.0):
+        np.testing.assert_array_equal(
+            expected_clearance_term(clearance, probs, margin_m),
+            expected_clearance_term(clearance.astype(np.float64), probs, margin_m),
+        )
+    assert expected_clearance_term(clearance, probs, 4.1) > 0

@@ -6,6 +6,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planner.geometry import (
+    _longer_than,
     box_corners_m,
     box_tracks,
     path_headings_rad,
@@ -99,3 +100,29 @@ def test_pruned_separation_is_exact_inside_the_cutoff_and_only_skips_far_pairs()
     np.testing.assert_allclose(near[kept], full[kept], atol=1e-5)
     assert np.all(full[~kept] > 4.0)
     assert (full <= 4.0).any() and (~kept).any()
+
+
+@given(
+    st.floats(0.0, 2 * np.pi),
+    st.sampled_from([-1e-15, -1e-12, 0.0, 1e-12, 1e-15, 1e-6, -1e-6, 0.5, -0.5]),
+    st.sampled_from([0.05, 0.0, 1.0]),
+)
+@settings(max_examples=100, deadline=None)
+def test_moving_steps_are_decided_as_by_hypot_near_the_threshold(direction, rel, min_step):
+    # Steps of lengths at and around the threshold, and non-finite ones.
+    length = (min_step if min_step > 0 else 1e-3) * (1.0 + rel)
+    dx = np.array([length * np.cos(direction), np.inf, np.nan, 0.0, -length])
+    dy = np.array([length * np.sin(direction), 0.0, 1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(_longer_than(dx, dy, min_step), np.hypot(dx, dy) > min_step)
+    xy = np.stack([np.cumsum(dx[[0, 3, 4]]), np.cumsum(dy[[0, 3, 4]])], -1)
+    heading = path_headings_rad(xy[None], [[0.0, 0.0]], [0.3], min_step_m=min_step)
+    # Reference: a plain loop keeping the heading of the last step longer than the threshold.
+    expected, previous = [], np.zeros(2)
+    current = 0.3
+    for point in xy:
+        step = point - previous
+        if np.hypot(step[0], step[1]) > min_step:
+            current = np.arctan2(step[1], step[0])
+        expected.append(current)
+        previous = point
+    np.testing.assert_array_equal(heading[0], expected)
