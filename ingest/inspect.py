@@ -89,7 +89,8 @@ def _detail_lines(record: dict[str, Any]) -> list[str]:
 def _summary_line(record: dict[str, Any]) -> str:
     return (
         f"{record['scenario_id']}  {record['city']}  actors {record['n_actors']}  "
-        f"routes {len(record['routes'])}  {record['stratum']}  future {record['future_availability']:.3f}"
+        f"routes {len(record['routes'])}  candidates {sum(r['n_candidates'] for r in record['routes'])}  "
+        f"{record['stratum']}  future {record['future_availability']:.3f}"
     )
 
 
@@ -115,7 +116,11 @@ def run_inspect(path: Path, as_json: bool, out: TextIO) -> int:
             out.write(_summary_line(record) + "\n")
     if not single:
         counts = Counter(r["stratum"] for r in records if "error" not in r)
-        out.write(f"{len(records) - len(failed)} scenarios loaded, {len(failed)} failed\n")
+        loaded = [r for r in records if "error" not in r]
+        out.write(f"{len(loaded)} scenarios loaded, {len(failed)} failed\n")
+        if loaded:
+            per_scene = sum(sum(x["n_candidates"] for x in r["routes"]) for r in loaded) / len(loaded)
+            out.write(f"  candidates per scenario: {per_scene:.2f} (the paper's AV2 evaluation set: 14.97)\n")
         for stratum in Stratum:
             out.write(f"  {stratum.value}: {counts.get(stratum.value, 0)}\n")
     return 1 if failed else 0

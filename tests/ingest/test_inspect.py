@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+from ingest.av2_reader import load_scenario
 from ingest.inspect import inspect_records, run_inspect
 from ingest.strata import Stratum
 from planner.candidates import generate_candidates
@@ -62,6 +63,9 @@ def test_split_text_reports_failure_and_goes_on(real_scenario_dir: Path, tmp_pat
     assert lines[0].startswith(real_scenario_dir.name) and "converging_intersection_multi_route" in lines[0]
     assert lines[1].startswith("FAILED zz-broken:") and "scenario_zz-broken.parquet" in lines[1]
     assert "1 scenarios loaded, 1 failed" in lines
+    n_candidates = len(generate_candidates(load_scenario(real_scenario_dir), PlannerConfig()).candidate_ids)
+    assert f"candidates {n_candidates}" in lines[0]
+    assert f"  candidates per scenario: {n_candidates:.2f} (the paper's AV2 evaluation set: 14.97)" in lines
     assert "  converging_intersection_multi_route: 1" in lines and "  single_route: 0" in lines
 
 
