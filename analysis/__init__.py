@@ -1,0 +1,1 @@
+"""Study analysis over the warehouse: decision funnel, bootstrap and seed-t intervals, sweeps and tables."""

@@ -57,7 +57,9 @@ def draw_stratified_counts(rng: np.random.Generator, strata: NDArrayInt, n_repli
     """Counts that resample items within each stratum, so every stratum keeps its size.
 
     Args:
+        rng: generator the counts are drawn from (advanced in a fixed order, stratum by stratum).
         strata: (n,) integer stratum code of each item.
+        n_replicates: number of bootstrap replicates B (rows of the result).
 
     Returns:
         (B, n) float32 counts; for every replicate and stratum h, the counts of h's items sum to n_h.
@@ -132,6 +134,7 @@ def weighted_sums(
     Args:
         values: (K, J) one row per statistic.
         counts: (B, J).
+        chunk: replicates per matrix product (batching only; the result does not depend on it).
         dtype: arithmetic precision of the product (np.float32 or np.float64).
 
     Returns:
@@ -163,6 +166,8 @@ def scenario_sums(
     Args:
         values: (K, S, J).
         scenario_counts: (B, J).
+        chunk: replicates per matrix product (batching only; see weighted_sums).
+        dtype: arithmetic precision of the product (np.float32 or np.float64).
 
     Returns:
         (K, S, B).
@@ -187,6 +192,9 @@ def crossed_sums(
 
     Args:
         values: (K, S, J) one (seed, scenario) matrix per statistic.
+        draws: crossed seed counts (B, S) and scenario counts (B, J).
+        chunk: replicates per matrix product (batching only; see weighted_sums).
+        dtype: arithmetic precision of the scenario product (np.float32 or np.float64).
 
     Returns:
         (K, B) float64.
@@ -216,8 +224,11 @@ def fixed_run_ratio(
     A mean is the ratio with denom = 1 for present scenarios (0 for missing ones).
 
     Args:
-        numer, denom: (K, J).
+        numer: (K, J) numerator values, one row per statistic.
+        denom: (K, J) denominator values (e.g. 1 for present scenarios, 0 for missing ones).
         counts: (B, J).
+        chunk: replicates per matrix product (batching only; see weighted_sums).
+        dtype: arithmetic precision of the product (np.float32 or np.float64).
 
     Returns:
         (K, B) replicate ratios (NaN where a replicate drew no denominator mass).
@@ -241,7 +252,11 @@ def crossed_ratio(
     (w_seed^T X w_scen) / (sum w_seed * sum w_scen).
 
     Args:
-        numer, denom: (K, S, J).
+        numer: (K, S, J) numerator cells N.
+        denom: (K, S, J) denominator cells D.
+        draws: crossed seed counts (B, S) and scenario counts (B, J).
+        chunk: replicates per matrix product (batching only; see weighted_sums).
+        dtype: arithmetic precision of the scenario product (np.float32 or np.float64).
 
     Returns:
         (K, B).

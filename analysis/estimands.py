@@ -146,10 +146,16 @@ def ratio_intervals(
     """Point estimates and intervals of sum(numer) / sum(denom) per run, per size and pooled.
 
     Args:
-        numer, denom: (K, R, J) cells of K settings (denom 0 excludes a cell).
+        estimand: name written to the rows' estimand column.
+        numer: (K, R, J) numerator cells of K settings.
+        denom: (K, R, J) denominator cells, broadcast to numer's shape (denom 0 excludes a cell).
         setting_ids: (K,) labels of the K rows.
+        axes: the run (R) and scenario (J) axes, with each run's training size.
+        resamples: the analysis's bootstrap draws (from draw_resamples), shared by every estimand.
         methods: subset of METHODS to compute.
         pooled: also the crossed / stratified ratio pooled over training sizes held fixed.
+        confidence: two-sided confidence level of every interval, in (0, 1).
+        chunk: replicates per count product (batching only; see analysis.bootstrap).
         dtype: precision of the count products (see analysis.bootstrap).
 
     Returns:

@@ -39,6 +39,7 @@ def funnel_table(cells: StudyCells, effect_intervals: pl.DataFrame) -> pl.DataFr
     """Funnel counts, rates and the crossed selection-change interval per setting and size.
 
     Args:
+        cells: funnel counts per (setting, run, scenario), with their axes.
         effect_intervals: interval rows holding the crossed 'selection_change_rate' (per size, pooled).
     """
     axes = cells.axes

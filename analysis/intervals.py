@@ -40,6 +40,7 @@ def percentile_bounds(
     Args:
         estimate: (K,) point estimates on the original data.
         replicates: (K, B); NaN replicates (an empty denominator) are dropped.
+        confidence: two-sided confidence level, in (0, 1).
     """
     _check_confidence(confidence)
     replicates = np.asarray(replicates, dtype=np.float64)
@@ -57,6 +58,7 @@ def linear_quantiles(values: NDArrayFloat, quantiles: tuple[float, ...]) -> tupl
 
     Args:
         values: (..., B).
+        quantiles: probabilities in [0, 1], one output array each.
 
     Returns:
         One (...) array per requested quantile.
@@ -82,6 +84,7 @@ def seed_t_bounds(run_effects: NDArrayFloat, confidence: float = DEFAULT_CONFIDE
 
     Args:
         run_effects: (..., n) one effect per trained run (n >= 2).
+        confidence: two-sided confidence level, in (0, 1).
     """
     _check_confidence(confidence)
     run_effects = np.asarray(run_effects, dtype=np.float64)

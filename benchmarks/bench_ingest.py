@@ -3,7 +3,8 @@
 Run by hand:
     .venv/bin/python benchmarks/bench_ingest.py [--repeats 30] [--synth-root DIR]
 `--synth-root` is a split folder written by `pairing synth` (e.g. `<out>/val`); without it a
-small synthetic split is written to a temporary folder with `ingest.synth` (skipped if absent). Prints numbers only; nothing is asserted.
+small synthetic split is written to a temporary folder with `ingest.synth` (skipped if absent).
+Prints numbers only; nothing is asserted.
 """
 
 from __future__ import annotations

@@ -68,7 +68,8 @@ def main() -> None:
         f"({per_scenario_run / 1024:.1f} KiB per scenario-run, scenario-level rows included)"
     )
     print(
-        f"projected paper scale (12 runs x 1,700 scenarios x {len(settings)} settings): {paper_bytes / 2**30:.2f} GiB"
+        f"projected paper scale (12 runs x 1,700 scenarios x {len(settings)} settings): "
+        f"{paper_bytes / 2**30:.2f} GiB"
     )
 
 

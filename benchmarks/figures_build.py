@@ -40,7 +40,8 @@ def main() -> None:
                 t = time.perf_counter()
                 save_chart(chart, out, name)
                 print(
-                    f"{name:20s} query+chart {t_query:.2f} s, render html/png/svg {time.perf_counter() - t:.2f} s"
+                    f"{name:20s} query+chart {t_query:.2f} s, "
+                    f"render html/png/svg {time.perf_counter() - t:.2f} s"
                 )
             t = time.perf_counter()
             viewers = build_scenario_viewers(con, 3)
@@ -49,13 +50,15 @@ def main() -> None:
             for k, (chart, _) in enumerate(viewers, 1):
                 save_chart(chart, out, f"scenario_viewer_{k}")
             print(
-                f"scenario_viewer x{len(viewers)}  query+chart {t_query:.2f} s, render {time.perf_counter() - t:.2f} s"
+                f"scenario_viewer x{len(viewers)}  query+chart {t_query:.2f} s, "
+                f"render {time.perf_counter() - t:.2f} s"
             )
         print(f"all figures: {time.perf_counter() - t0:.2f} s")
         t = time.perf_counter()
         report = build_report(db, out, tables_dir=out)  # no CSVs there: figures only
         print(
-            f"report.html (figures again + page): {time.perf_counter() - t:.2f} s, {report.stat().st_size / 1e6:.2f} MB"
+            f"report.html (figures again + page): {time.perf_counter() - t:.2f} s, "
+            f"{report.stat().st_size / 1e6:.2f} MB"
         )
 
 

@@ -64,7 +64,8 @@ def pairing_strength_chart(sweep: pl.DataFrame) -> alt.FacetChart:
             title=alt.TitleParams(
                 "Selection changes along the pairing-strength sweep",
                 subtitle=[
-                    "λ = 0 is the learned pairing, λ = 1 the product control; comparator is λ = 0 at the same τ",
+                    "λ = 0 is the learned pairing, λ = 1 the product control; "
+                    "comparator is λ = 0 at the same τ",
                     "each point route-weighted over all scenarios and seeds of a training size",
                 ],
             )

@@ -215,11 +215,13 @@ def scenario_viewer_chart(change: DecisionChange) -> alt.HConcatChart:
         alt.hconcat(_panel(change, "joint", x_dom, y_dom), _panel(change, "control", x_dom, y_dom))
         .properties(
             title=alt.TitleParams(
-                f"Decision change: {run_label(pick['train_size'], pick['seed'])}, scenario {pick['scenario_id']}",
+                f"Decision change: {run_label(pick['train_size'], pick['seed'])}, "
+                f"scenario {pick['scenario_id']}",
                 subtitle=[
                     f"route {pick['route_id']} at {pick['setting_id']}; recorded-trajectory regret "
                     f"joint {pick['regret_joint']:.3f}, control {pick['regret_control']:.3f}",
-                    f"joint selects {pick['joint_candidate_id']}, control selects {pick['control_candidate_id']}; "
+                    f"joint selects {pick['joint_candidate_id']}, "
+                    f"control selects {pick['control_candidate_id']}; "
                     "AV-mode opacity = p_m; traffic-mode opacity = that panel's w_m(c)",
                 ],
             )

@@ -294,7 +294,8 @@ def forecast_path_rows(run_id: str, scenario: Scenario, joint: JointForecast) ->
     n_traffic = joint.traffic_xy_m.shape[1]
     if n_traffic != scenario.n_traffic:
         raise ValueError(
-            f"scenario {scenario.scenario_id}: forecast has {n_traffic} traffic actors, scenario {scenario.n_traffic}"
+            f"scenario {scenario.scenario_id}: forecast has {n_traffic} traffic actors, "
+            f"scenario {scenario.n_traffic}"
         )
     start = scenario.history_xy_m[:, CURRENT_STEP]  # (N, 2)
     futures = np.concatenate([np.asarray(joint.av_xy_m)[:, None], np.asarray(joint.traffic_xy_m)], axis=1)

@@ -113,7 +113,11 @@ class RayExecutor(_ContextMixin):
 
 
 def make_executor(kind: str = "local", workers: int = 1, address: str | None = None) -> Executor:
-    """'local' (process pool, the default) or 'ray' (cluster at `address`, else a local Ray of `workers` CPUs)."""
+    """An executor of the given kind.
+
+    'local' (process pool, the default) or 'ray' (cluster at `address`, else a local Ray of `workers`
+    CPUs).
+    """
     if kind == "local":
         if address:
             raise ValueError("--address applies to the Ray executor only")

@@ -114,8 +114,12 @@ def read_forecast_rows(path: Path | str, index_column: str) -> ForecastRows:
             raise ForecastFileError(
                 path, f"column {column} has {table.column(column).null_count} null value(s)"
             )
-    kinds = {"scenario_id": pa.types.is_string, "track_id": pa.types.is_string, index_column: pa.types.is_integer,
-             "probability": lambda t: pa.types.is_floating(t) or pa.types.is_integer(t)}  # fmt: skip
+    kinds = {
+        "scenario_id": pa.types.is_string,
+        "track_id": pa.types.is_string,
+        index_column: pa.types.is_integer,
+        "probability": lambda t: pa.types.is_floating(t) or pa.types.is_integer(t),
+    }
     for column, ok in kinds.items():
         typ = table.schema.field(column).type
         if not (ok(typ) or (column in ("scenario_id", "track_id") and pa.types.is_large_string(typ))):
@@ -170,8 +174,8 @@ def check_scenario_ids(
     if outside:
         raise ForecastFileError(
             rows.path,
-            f"{len(outside)} scenario id(s) are in neither the {what}'s evaluation nor its support-development "
-            f"set: {_names(outside)}",
+            f"{len(outside)} scenario id(s) are in neither the {what}'s evaluation nor its "
+            f"support-development set: {_names(outside)}",
         )
     absent = sorted(study - in_file)
     if absent:
@@ -203,7 +207,8 @@ def _gather(rows: ForecastRows, scenarios: Sequence[Scenario], index_name: str) 
         raise ForecastFileError(
             rows.path,
             f"every scenario must have {index_name}s 0..{N_MODES - 1} (the planner and views assume "
-            f"{N_MODES} modes); {bad.height} scenario(s) differ, first {sid}: {k} {index_name}(s) in {lo}..{hi}",
+            f"{N_MODES} modes); {bad.height} scenario(s) differ, "
+            f"first {sid}: {k} {index_name}(s) in {lo}..{hi}",
         )
     agent_ids, agent_pos, agent_sid = [], [], []
     for sc in scenarios:
@@ -243,7 +248,10 @@ def _frame(sc: Scenario) -> AVFrame:
 
 
 def joint_forecasts(rows: ForecastRows, scenarios: Sequence[Scenario]) -> dict[str, JointForecast]:
-    """Validated AV-frame joint forecasts by scenario id from a joint file's rows (see `read_forecast_rows`)."""
+    """Validated AV-frame joint forecasts by scenario id.
+
+    Built from a joint file's rows (see `read_forecast_rows`).
+    """
     index = _gather(rows, scenarios, JOINT_INDEX)
     out = {}
     for sc in scenarios:
@@ -284,7 +292,8 @@ def marginal_forecasts(rows: ForecastRows, scenarios: Sequence[Scenario]) -> dic
             raise ForecastFileError(
                 rows.path,
                 f"scenario {sc.scenario_id}: mode probabilities of track {track} sum to "
-                f"{totals[bad[0]]:.9f}, not 1 (tolerance {PROBABILITY_SUM_TOLERANCE:g}); {bad.size} track(s) affected",
+                f"{totals[bad[0]]:.9f}, not 1 (tolerance {PROBABILITY_SUM_TOLERANCE:g}); "
+                f"{bad.size} track(s) affected",
             )
         xy = _frame(sc).points_to_av(rows.xy_city_m[rows_km])  # (K, N, 60, 2)
         out[sc.scenario_id] = MarginalForecast(
@@ -323,7 +332,10 @@ def load_external_forecasts(
     root_ids: Sequence[str],
     marginal_path: Path | str | None = None,
 ) -> ExternalForecasts:
-    """Read, validate and convert the joint (and optional marginal) file for `study_ids`; raises ForecastFileError."""
+    """Read, validate and convert the joint (and optional marginal) file for `study_ids`.
+
+    Raises ForecastFileError.
+    """
     wanted = [scenarios[s] for s in study_ids]
     rows = read_forecast_rows(joint_path, JOINT_INDEX)
     check_scenario_ids(rows, study_ids, root_ids)

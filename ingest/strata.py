@@ -26,7 +26,7 @@ from ingest.scenario import CURRENT_STEP, ActorType, Route, Scenario
 from ingest.typing import NDArrayFloat
 
 
-class Stratum(str, Enum):
+class Stratum(str, Enum):  # noqa: UP042 - keep str mixin: StrEnum would change str(x)/equality semantics
     """The six strata of the final evaluation mixture."""
 
     CONVERGING_INTERSECTION_MULTI_ROUTE = "converging_intersection_multi_route"

@@ -46,9 +46,8 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from ingest.pipeline import train_runs
-
     from ingest.executors import make_executor
+    from ingest.pipeline import train_runs
 
     config = load_config(args.config, work_dir=args.work_dir)
     sizes = [args.train_size] if args.train_size else None

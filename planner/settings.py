@@ -24,7 +24,7 @@ BASE_FOOTPRINT_SCALE = 1.0
 BASE_HORIZON_S = 6.0
 
 
-class SettingKind(str, Enum):
+class SettingKind(str, Enum):  # noqa: UP042 - keep str mixin: StrEnum would change str(x)/equality semantics
     """Which analysis a setting belongs to."""
 
     GRID = "grid"

@@ -1,0 +1,1 @@
+"""The DuckDB results warehouse (`results.duckdb`): connections, schema migrations and atomic writers."""

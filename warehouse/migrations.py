@@ -31,7 +31,8 @@ VIEW_ORDER = (
     "forecast_sanity",
 )
 
-_SCHEMA_VERSION_DDL = """
+_SCHEMA_VERSION_DDL = (
+    """
 create table if not exists schema_version (
     version integer primary key,
     name varchar not null,
@@ -45,10 +46,12 @@ create table if not exists schema_views (
     view_name varchar primary key,
     sql_text varchar not null
 );
-comment on table schema_views is 'Text each derived view was last created from; views are re-created when their file changes.';
+comment on table schema_views is 'Text each derived view was last created from; """
+    """views are re-created when their file changes.';
 comment on column schema_views.view_name is 'View name (sql/views/<view_name>.sql).';
 comment on column schema_views.sql_text is 'The view file''s text at creation.';
 """
+)
 
 
 def migration_files() -> tuple[tuple[int, str, Path], ...]:

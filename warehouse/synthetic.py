@@ -39,7 +39,10 @@ def _strings(values: Sequence[str], index: np.ndarray) -> pa.Array:
 
 
 def stratum_counts(n_scenarios: int) -> np.ndarray:
-    """Scenarios per stratum in the paper's proportions (largest remainder), each stratum >= 1 when possible."""
+    """Scenarios per stratum in the paper's proportions (largest remainder).
+
+    Each stratum gets >= 1 when possible.
+    """
     weights = np.array([count for _, count, _ in STRATA], dtype=np.float64)
     exact = weights / weights.sum() * n_scenarios
     counts = np.floor(exact).astype(np.int64)
@@ -82,7 +85,10 @@ def conditioned_weights(
 
 
 def _segment_argmin(cost: np.ndarray, starts: np.ndarray, route_of: np.ndarray) -> np.ndarray:
-    """(X, C) costs, candidates contiguous per route -> (X, R) index of the lowest cost, lowest index on ties."""
+    """(X, C) costs, candidates contiguous per route -> (X, R) index of the lowest cost.
+
+    Ties go to the lowest index.
+    """
     seg_min = np.minimum.reduceat(cost, starts, axis=1)
     index = np.broadcast_to(np.arange(cost.shape[1]), cost.shape)
     masked = np.where(cost == seg_min[:, route_of], index, cost.shape[1])

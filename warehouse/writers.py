@@ -185,7 +185,8 @@ def _check_scenario_runs_have_probs(tables: Mapping[str, pa.Table]) -> None:
             orphan = found - with_probs
             if orphan:
                 raise WarehouseError(
-                    f"table {name}: scenario-runs {sorted(orphan)[:3]} have no mode_probs rows in this shard; "
+                    f"table {name}: scenario-runs {sorted(orphan)[:3]} "
+                    "have no mode_probs rows in this shard; "
                     "write a scenario-run's facts together in one shard"
                 )
 

@@ -1,5 +1,7 @@
-"""Two small warehouses for the figure tests: the warehouse engineer's synthetic one (no intervals)
-and a hand-made one that also holds an `intervals` table.
+"""Two small warehouses for the figure tests.
+
+The warehouse engineer's synthetic one (no intervals) and a hand-made one that also holds an
+`intervals` table.
 """
 
 from __future__ import annotations

@@ -1,5 +1,7 @@
-"""The whole pipeline on the hand-made warehouse: every figure's PNG decodes at SVG size x scale, and
-report.html holds every figure and table with no external resource.
+"""The whole pipeline on the hand-made warehouse.
+
+Every figure's PNG decodes at SVG size x scale, and report.html holds every figure and table with no
+external resource.
 """
 
 from __future__ import annotations

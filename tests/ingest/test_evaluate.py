@@ -69,10 +69,22 @@ def real_warehouse(real_scenario: Scenario):
     write_dimension(con, "settings", arrow_records.setting_rows(settings))
     for name in ("scenarios", "routes", "candidates", "recorded_outcomes", "map_geometry", "candidate_paths"):
         write_dimension(con, name, dims.tables[name])
-    write_dimension(con, "runs", arrow_records.run_row(
-        run_id="real-run", train_size=1, seed=0, source="trained", joint_checkpoint="", marginal_checkpoint="",
-        support_threshold_m=threshold, n_params_joint=1, n_params_marginal=1, config_json="{}",
-    ))  # fmt: skip
+    write_dimension(
+        con,
+        "runs",
+        arrow_records.run_row(
+            run_id="real-run",
+            train_size=1,
+            seed=0,
+            source="trained",
+            joint_checkpoint="",
+            marginal_checkpoint="",
+            support_threshold_m=threshold,
+            n_params_joint=1,
+            n_params_marginal=1,
+            config_json="{}",
+        ),
+    )
     assert write_shard(con, "real-run", "eval-00000", facts.tables)
     yield con
     con.close()
@@ -98,6 +110,7 @@ def test_real_scenario_control_differs_and_lambda_zero_does_not(real_warehouse) 
     ).fetchall())  # fmt: skip
     assert rows == {"tau1-lam0-fp1-h6": False, "tau1-lam1-fp1-h6": True}
     neff = con.execute(
-        "select avg(neff_joint), avg(neff_control) from candidate_concentration where setting_id = 'tau1-lam1-fp1-h6'"
+        "select avg(neff_joint), avg(neff_control) from candidate_concentration "
+        "where setting_id = 'tau1-lam1-fp1-h6'"
     ).fetchall()[0]
     assert 1.0 <= neff[0] <= 6.0 and 1.0 <= neff[1] <= 6.0

@@ -135,8 +135,16 @@ def test_training_dispatched_to_ray_gives_the_local_weights(tmp_path: Path) -> N
     from ingest.pipeline import train_runs
 
     text = packaged_config("demo").read_text()
-    for key, value in {"synth_train": "12", "synth_val": "12", "train_sizes": "[4, 8]", "n_checkpoint_val": "2",
-                       "n_support_dev": "2", "n_evaluation": "4", "max_epochs": "1", "workers": "1"}.items():  # fmt: skip
+    for key, value in {
+        "synth_train": "12",
+        "synth_val": "12",
+        "train_sizes": "[4, 8]",
+        "n_checkpoint_val": "2",
+        "n_support_dev": "2",
+        "n_evaluation": "4",
+        "max_epochs": "1",
+        "workers": "1",
+    }.items():
         text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
         assert n == 1, key
     (tmp_path / "tiny.toml").write_text(text)

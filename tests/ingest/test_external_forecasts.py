@@ -76,8 +76,23 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         )
         == 0
     )
-    assert main(["evaluate", *common, "--forecasts", str(joint), "--marginal-forecasts", str(marginal), "--name", "ext",
-                 "--train-size", "8"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "evaluate",
+                *common,
+                "--forecasts",
+                str(joint),
+                "--marginal-forecasts",
+                str(marginal),
+                "--name",
+                "ext",
+                "--train-size",
+                "8",
+            ]
+        )
+        == 0
+    )
     return {
         "config": config,
         "work": work,
@@ -96,8 +111,10 @@ def _rows(db: Path, sql: str, run: str) -> list[tuple]:
 
 
 COMPARED = {
-    "route_decisions": ("scenario_id, route_id, setting_id, arm",
-                        "preselected_candidate_id, selected_candidate_id, preselected_cost, selected_cost, fallback"),
+    "route_decisions": (
+        "scenario_id, route_id, setting_id, arm",
+        "preselected_candidate_id, selected_candidate_id, preselected_cost, selected_cost, fallback",
+    ),
     "candidate_weights": ("scenario_id, candidate_id, setting_id, arm, mode", "weight"),
     "scenario_effects": ("scenario_id, setting_id", "regret_joint, regret_control, regret_diff"),
     "fallback_costs": ("scenario_id, candidate_id, footprint_scale", "collision, clearance_cost"),
@@ -288,9 +305,16 @@ def test_view_weights_follow_the_runs_fixed_mode(
         sid, cid = con.execute(
             "select scenario_id, candidate_id from av_mode_distances where run_id = ? limit 1", [name]
         ).fetchall()[0]
-        d = np.array([r[0] for r in con.execute(
-            "select distance_m from av_mode_distances where run_id = ? and scenario_id = ? and candidate_id = ? order by mode",
-            [name, sid, cid]).fetchall()])  # fmt: skip
+        d = np.array(
+            [
+                r[0]
+                for r in con.execute(
+                    "select distance_m from av_mode_distances "
+                    "where run_id = ? and scenario_id = ? and candidate_id = ? order by mode",
+                    [name, sid, cid],
+                ).fetchall()
+            ]
+        )
         p = np.array(
             [
                 r[0]
@@ -300,9 +324,13 @@ def test_view_weights_follow_the_runs_fixed_mode(
             ]
         )
         rows = con.execute(
-            "select w.setting_id, s.tau_m, s.coupling_lambda, list(w.weight order by w.mode) from candidate_weights as w "
-            "join settings as s using (setting_id) where w.run_id = ? and w.scenario_id = ? and w.candidate_id = ? "
-            "and w.arm = 'control' group by all", [name, sid, cid]).fetchall()  # fmt: skip
+            "select w.setting_id, s.tau_m, s.coupling_lambda, list(w.weight order by w.mode) "
+            "from candidate_weights as w "
+            "join settings as s using (setting_id) "
+            "where w.run_id = ? and w.scenario_id = ? and w.candidate_id = ? "
+            "and w.arm = 'control' group by all",
+            [name, sid, cid],
+        ).fetchall()
         stored = con.execute("select fixed_mode from run_controls where run_id = ?", [name]).fetchall()
     finally:
         con.close()
@@ -324,7 +352,10 @@ _dist = st.lists(st.floats(0.0, 30.0), min_size=N_MODES, max_size=N_MODES).map(n
 @settings(max_examples=40, deadline=None)
 @given(p=_probs, d=_dist, tau=st.floats(0.3, 10.0))
 def test_product_control_without_fixed_pair_ignores_the_candidate(p, d, tau) -> None:
-    """Re-pairing all modes at lambda = 1 (q_ij = p_i p_j) leaves the traffic weights at p for every candidate."""
+    """Re-pairing all modes at lambda = 1 (q_ij = p_i p_j).
+
+    This leaves the traffic weights at p for every candidate.
+    """
     np.testing.assert_allclose(collapse_control(p, d[None], tau, 1.0, fixed_mode=None)[0], p, atol=1e-12)
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from pairing.cli import main
 from pairing.config import load_config, packaged_config
+from warehouse.writers import FACT_TABLES as RUN_FACT_TABLES
 
 pytestmark = pytest.mark.slow
 
@@ -124,19 +125,7 @@ def test_resume_after_losing_shards_gives_identical_tables(study: Path, tmp_path
     con.close()
     # Drop the whole run's facts and shard records; the driver must rebuild them identically.
     con = duckdb.connect(str(copy))
-    for table in (
-        "mode_probs",
-        "av_mode_distances",
-        "candidate_support",
-        "route_support",
-        "traffic_costs",
-        "fallback_costs",
-        "route_decisions",
-        "route_comparisons",
-        "forecast_metrics",
-        "forecast_paths",
-        "ingest_shards",
-    ):
+    for table in (*RUN_FACT_TABLES, "ingest_shards"):
         con.execute(f"delete from {table} where run_id = ?", [run]).fetchall()
     con.close()
     config = load_config(study, work_dir=work)

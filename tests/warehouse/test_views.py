@@ -75,7 +75,8 @@ def _view_weights(
     con: duckdb.DuckDBPyConnection, run_id: str, setting_id: str
 ) -> tuple[np.ndarray, np.ndarray]:
     rows = con.execute(
-        "select arm, mode, weight from candidate_weights where run_id = ? and setting_id = ? order by arm, mode",
+        "select arm, mode, weight from candidate_weights "
+        "where run_id = ? and setting_id = ? order by arm, mode",
         [run_id, setting_id],
     ).fetchall()
     control = np.array([w for arm, _, w in rows if arm == "control"])
@@ -154,7 +155,8 @@ def test_route_contrasts_look_up_outcomes_at_the_setting(synthetic_con) -> None:
 
 def test_route_contrasts_cover_evaluation_routes_only(synthetic_con) -> None:
     expected = synthetic_con.execute(
-        "select count(*) from route_comparisons join scenarios using (scenario_id) where split_role = 'evaluation'"
+        "select count(*) from route_comparisons join scenarios using (scenario_id) "
+        "where split_role = 'evaluation'"
     ).fetchall()[0][0]
     assert synthetic_con.execute("select count(*) from route_contrasts").fetchall()[0][0] == expected
 
@@ -174,7 +176,8 @@ def test_effects_average_routes_then_scenarios(synthetic_con) -> None:
     effects = dict(
         (r, (d, rate, n))
         for r, d, rate, n in synthetic_con.execute(
-            "select run_id, regret_diff, selection_change_rate, n_scenarios from run_effects where setting_id = ?",
+            "select run_id, regret_diff, selection_change_rate, n_scenarios "
+            "from run_effects where setting_id = ?",
             [setting],
         ).fetchall()
     )

@@ -107,7 +107,13 @@ _WRITER = """
 import sys
 from warehouse.synthetic import build_synthetic_warehouse
 from tests.warehouse.conftest import small_settings
-build_synthetic_warehouse(sys.argv[1], n_runs_per_size=4, n_scenarios=10, settings=small_settings()[:3], seed=5)
+build_synthetic_warehouse(
+    sys.argv[1],
+    n_runs_per_size=4,
+    n_scenarios=10,
+    settings=small_settings()[:3],
+    seed=5,
+)
 """
 
 
