@@ -387,7 +387,7 @@ def evaluate_external(
     study_ids = [*data.plan.support_dev_ids, *data.plan.evaluation_ids]
     root_ids = [*data.strata, *(d.name for d in list_scenario_dirs(root, "train"))]
     forecasts = load_external_forecasts(forecasts_path, data.scenarios, study_ids, root_ids, marginal_path)
-    _check_run_name(db_path, name)
+    _check_run_name(db_path, name, fixed_mode)
 
     con = connect(db_path)
     own = executor is None
@@ -446,23 +446,39 @@ def _run_control_row(run: str, fixed_mode: int | None):
     )
 
 
-def _check_run_name(db_path: Path, name: str) -> None:
-    """An external run may not take the id of a trained run (it would mix two runs' facts)."""
+def _check_run_name(db_path: Path, name: str, fixed_mode: int | None) -> None:
+    """An external run may not take a trained run's id, nor resume under another fixed pair.
+
+    Either would mix two runs' facts under one id; the message says which.
+    """
     if not db_path.is_file():
         return
     from warehouse.connection import connect
 
     con = connect(db_path, read_only=True)
     try:
-        exists = con.execute("select count(*) from duckdb_tables() where table_name = 'runs'").fetchall()[0][
-            0
-        ]
-        rows = con.execute("select source from runs where run_id = ?", [name]).fetchall() if exists else []
+        tables = {r[0] for r in con.execute("select table_name from duckdb_tables()").fetchall()}
+        rows = (
+            con.execute("select source from runs where run_id = ?", [name]).fetchall()
+            if "runs" in tables
+            else []
+        )
+        controls = (
+            con.execute("select fixed_mode from run_controls where run_id = ?", [name]).fetchall()
+            if "run_controls" in tables
+            else []
+        )
     finally:
         con.close()
     if rows and rows[0][0] != "external":
         raise ValueError(
             f"run {name!r} already exists in {db_path} as a {rows[0][0]} run; choose another --name"
+        )
+    if controls and controls[0][0] != fixed_mode:
+        stored = "no fixed pair" if controls[0][0] is None else f"fixed mode {controls[0][0]}"
+        asked = "no fixed pair" if fixed_mode is None else f"fixed mode {fixed_mode}"
+        raise ValueError(
+            f"run {name!r} in {db_path} was ingested with {stored}, not {asked}; choose another --name"
         )
 
 

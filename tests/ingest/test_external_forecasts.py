@@ -339,6 +339,9 @@ def test_view_weights_follow_the_runs_fixed_mode(
     for _, tau, lam, weights in rows:
         expected = collapse_control(p, d[None], tau, lam, fixed_mode=fixed_mode)[0]
         np.testing.assert_allclose(weights, expected, atol=1e-12)
+    other = 1 if fixed_mode is None else None
+    with pytest.raises(ValueError, match=f"run '{name}' in .* was ingested with"):
+        evaluate_external(config, study["joint"], name, fixed_mode=other, db_path=study["db"], train_size=8)
 
 
 # --- the control without a fixed pair (planner.conditioning) ---------------------------------------
