@@ -225,6 +225,8 @@ def build_handmade_warehouse(path: Path, seed: int = 0, with_intervals: bool = T
         con.unregister("frame_view")
     for name in ("map_geometry", "candidate_paths", "forecast_paths"):
         con.execute(f"alter table {name} alter xy_m type FLOAT[]")
+    # No rows: every run keeps mode 0 as its fixed pair, as the package's own runs do.
+    con.execute("create table run_controls (run_id varchar primary key, fixed_mode integer)")
     con.execute("""
         create table scenario_effects as
         select run_id, train_size, seed, scenario_id, stratum, setting_id,

@@ -46,3 +46,27 @@ def test_chart_requires_its_columns() -> None:
 def test_unknown_scenario_raises(synthetic_db) -> None:
     with open_warehouse(synthetic_db) as con, pytest.raises(ValueError, match="no mode_probs"):
         query_pairing_comparison(con, "no-run", "no-scenario")
+
+
+@pytest.mark.parametrize(("fixed_mode", "n_control_cells"), [(2, 26), (None, 36)])
+def test_cells_follow_the_runs_fixed_pair(handmade_db, tmp_path, fixed_mode, n_control_cells) -> None:
+    """An external run's fixed pair (run_controls) is the one kept; with none, all six recombine."""
+    import shutil
+
+    import duckdb
+
+    db = tmp_path / "fixed.duckdb"
+    shutil.copy(handmade_db, db)
+    con = duckdb.connect(str(db))
+    run_id, scenario_id = con.execute("select run_id, scenario_id from mode_probs limit 1").fetchall()[0]
+    con.execute("insert into run_controls values (?, ?)", [run_id, fixed_mode])
+    con.close()
+    with open_warehouse(db) as con:
+        cells, _, _ = query_pairing_comparison(con, run_id, scenario_id)
+    control = cells.filter((pl.col("coupling_lambda") == 1.0) & (pl.col("coupling") > 0))
+    assert control.height == n_control_cells
+    if fixed_mode is not None:
+        fixed = control.filter((pl.col("av_mode") == fixed_mode) | (pl.col("traffic_scene") == fixed_mode))
+        assert fixed.height == 1 and fixed["av_mode"][0] == fixed["traffic_scene"][0] == fixed_mode
+    av = control.group_by("av_mode").agg(pl.col("coupling").sum()).sort("av_mode")["coupling"].to_numpy()
+    assert av.sum() == pytest.approx(1.0, abs=1e-9)
