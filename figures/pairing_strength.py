@@ -41,7 +41,7 @@ def pairing_strength_chart(sweep: pl.DataFrame) -> alt.FacetChart:
             "coupling_lambda:Q",
             title="coupling λ",
             scale=alt.Scale(domain=[0, 1]),
-            axis=alt.Axis(values=lambdas, format="g"),
+            axis=alt.Axis(values=lambdas, format=".2~f"),
         ),
         y=alt.Y("selection_change_rate:Q", title="offline selection changes", axis=alt.Axis(format=".0%")),
         color=alt.Color("training:N", title="training set"),

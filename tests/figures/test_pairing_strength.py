@@ -31,3 +31,12 @@ def test_rate_is_route_weighted(sweep: pl.DataFrame) -> None:
 def test_chart_holds_every_point(sweep: pl.DataFrame) -> None:
     rows = next(iter(pairing_strength_chart(sweep).to_dict()["datasets"].values()))
     assert len(rows) == sweep.height
+
+
+def test_every_grid_lambda_is_labelled_exactly(sweep: pl.DataFrame) -> None:
+    """The axis names each evaluated lambda as it is (0.25 must not print as 0.3)."""
+    from figures.render import render_svg
+
+    svg = render_svg(pairing_strength_chart(sweep).to_dict())
+    for label in ("0", "0.25", "0.5", "0.75", "1"):
+        assert f">{label}</text>" in svg, label
