@@ -19,9 +19,8 @@ from models.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForec
 from models.metrics import joint_forecast_metrics, marginal_forecast_metrics
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
+from planner.evaluate import score_and_decide
 from planner.outcomes import score_recorded_outcomes
-from planner.scoring import score_run
-from planner.selection import decide
 from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting
 from planner.support import candidate_min_distance_m
 
@@ -109,17 +108,8 @@ def run_fact_shard(
             raise ValueError(f"run facts need joint and marginal forecasts for scenario {sc.scenario_id}")
         try:
             candidates = generate_candidates(sc, config)
-            scores = score_run(
-                sc,
-                candidates,
-                task.joint,
-                task.marginal,
-                support_threshold_m,
-                config,
-                footprint_scales=FOOTPRINT_SCALES,
-            )
-            decisions = decide(
-                candidates, len(sc.routes), scores, task.joint.probs, settings, config, fixed_mode
+            scores, decisions = score_and_decide(
+                sc, candidates, task.joint, task.marginal, support_threshold_m, settings, config, fixed_mode
             )
             for name, table in arrow_records.run_fact_tables(
                 run_id, sc, candidates, task.joint, scores, decisions

@@ -30,6 +30,26 @@ class ScenarioEvaluation:
     decisions: SettingDecisions
 
 
+def score_and_decide(
+    scenario: Scenario,
+    candidates: CandidateSet,
+    joint: JointForecast,
+    marginal: MarginalForecast,
+    support_threshold_m: float,
+    settings: Sequence[Setting],
+    config: PlannerConfig,
+    fixed_mode: int | None = CONSTANT_VELOCITY_MODE,
+) -> tuple[RunScores, SettingDecisions]:
+    """The forecast-dependent part of a scenario-run: scores at every footprint scale, then decisions.
+
+    The evaluation driver calls this per run; candidates and recorded outcomes are computed once
+    per scenario elsewhere, since they do not depend on the forecasts.
+    """
+    scores = score_run(scenario, candidates, joint, marginal, support_threshold_m, config, FOOTPRINT_SCALES)
+    decisions = decide(candidates, len(scenario.routes), scores, joint.probs, settings, config, fixed_mode)
+    return scores, decisions
+
+
 def evaluate_scenario(
     scenario: Scenario,
     joint: JointForecast,
@@ -49,8 +69,9 @@ def evaluate_scenario(
     """
     if candidates is None:
         candidates = generate_candidates(scenario, config)
-    scores = score_run(scenario, candidates, joint, marginal, support_threshold_m, config, FOOTPRINT_SCALES)
-    decisions = decide(candidates, len(scenario.routes), scores, joint.probs, settings, config, fixed_mode)
+    scores, decisions = score_and_decide(
+        scenario, candidates, joint, marginal, support_threshold_m, settings, config, fixed_mode
+    )
     if outcomes is None:
         outcomes = score_recorded_outcomes(scenario, candidates, config, FOOTPRINT_SCALES, OUTCOME_HORIZONS_S)
     return ScenarioEvaluation(candidates, outcomes, scores, decisions)
