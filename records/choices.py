@@ -75,3 +75,14 @@ def parse_choice(value: str, choices: tuple[_Choice, ...], name: str) -> _Choice
         if value == choice:
             return choice
     raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+OutcomeKind = Literal["recorded", "reactive"]
+"""How a candidate's outcome was scored: against the one recorded future, or against traffic rolled
+out to answer that candidate (`records.reactive.ReactiveTraffic`)."""
+
+ReactiveRule = Literal["synthetic_world", "idm_log_replay"]
+"""Which rules drove the reactive traffic: the synthetic world's own simulation continued from
+t = 49 with the AV held to the candidate, or IDM log replay of a real scenario's logged paths."""
+
+OUTCOME_KINDS: tuple[OutcomeKind, ...] = get_args(OutcomeKind)
+REACTIVE_RULES: tuple[ReactiveRule, ...] = get_args(ReactiveRule)
