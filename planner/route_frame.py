@@ -4,6 +4,9 @@ Candidate kinematics are finite differences of positions, and jerk amplifies a p
 1/dt^3: a piecewise-linear centerline (heading jumps at vertices) or centimetre noise in map vertices
 would reject every offset candidate. So the centerline is resampled every 1 m, smoothed with a
 Gaussian of 2 m, and evaluated as a uniform cubic B-spline (C2: continuous heading and curvature).
+Smoothing and the spline both cut corners, so the spline parameter is not arc length on a curve (5%
+slow at a 6 m radius): s is mapped to the parameter through a table of the spline's own arc length,
+else a constant-speed profile would slow through every turn and show spurious acceleration and jerk.
 Beyond either end the route continues along its end tangent; map containment then decides.
 """
 
@@ -19,19 +22,27 @@ from records.arrays import NDArrayFloat
 RESAMPLE_SPACING_M = 1.0
 SMOOTHING_SIGMA_M = 2.0
 _MIN_SEGMENT_M = 1e-6
+_ARC_SAMPLES_PER_SPACING = 8  # spline samples per control interval for the arc-length table
 
 
 @dataclass(frozen=True)
 class RouteFrame:
-    """Control points (P, 2) spaced `spacing_m` apart in arc length; s = index x spacing."""
+    """Control points (P, 2) about `spacing_m` apart, and the spline's arc length s at parameters u.
+
+    `table_u` (K,) are spline parameters (control-point index units) and `table_s_m` (K,) the arc
+    length of the spline from u = 0 to each; `table_xy_m` (K, 2) the spline's points there.
+    """
 
     control_m: NDArrayFloat
     spacing_m: float
+    table_u: NDArrayFloat
+    table_s_m: NDArrayFloat
+    table_xy_m: NDArrayFloat
 
     @property
     def length_m(self) -> float:
-        """Arc length covered by the control points."""
-        return (len(self.control_m) - 1) * self.spacing_m
+        """Arc length of the spline between its first and last control parameter."""
+        return float(self.table_s_m[-1])
 
 
 def route_frame(
@@ -49,7 +60,11 @@ def route_frame(
     n = max(2, int(np.floor(s[-1] / spacing_m)) + 1)
     grid = np.arange(n) * spacing_m
     pts = np.stack([np.interp(grid, s, line[:, 0]), np.interp(grid, s, line[:, 1])], axis=1)
-    return RouteFrame(_gaussian_smooth(pts, sigma_m / spacing_m), spacing_m)
+    control = _gaussian_smooth(pts, sigma_m / spacing_m)
+    table_u = np.linspace(0.0, len(control) - 1, (len(control) - 1) * _ARC_SAMPLES_PER_SPACING + 1)
+    table_xy, _ = _evaluate_at_u(control, spacing_m, table_u)
+    table_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(table_xy, axis=0).T))])
+    return RouteFrame(control, spacing_m, table_u, table_s, table_xy)
 
 
 def _gaussian_smooth(pts: NDArrayFloat, sigma_samples: float) -> NDArrayFloat:
@@ -69,13 +84,13 @@ def _gaussian_smooth(pts: NDArrayFloat, sigma_samples: float) -> NDArrayFloat:
 def project_to_route(frame: RouteFrame, xy_m: npt.ArrayLike) -> tuple[float, float]:
     """(s, d) of one point (2,): arc length of the nearest point of the frame, and the signed offset."""
     p = np.asarray(xy_m, dtype=np.float64)
-    a, b = frame.control_m[:-1], frame.control_m[1:]
+    a, b = frame.table_xy_m[:-1], frame.table_xy_m[1:]
     ab = b - a
     seg_len2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
     u = np.clip(np.einsum("ij,ij->i", p - a, ab) / seg_len2, 0.0, 1.0)
     foot = a + u[:, None] * ab
     k = int(np.argmin(np.hypot(*(p - foot).T)))
-    s = (k + u[k]) * frame.spacing_m
+    s = frame.table_s_m[k] + u[k] * (frame.table_s_m[k + 1] - frame.table_s_m[k])
     pos, tan = _evaluate(frame, np.array([s]))
     offset = p - pos[0]
     return float(s), float(tan[0, 0] * offset[1] - tan[0, 1] * offset[0])
@@ -91,11 +106,21 @@ def frenet_to_xy(frame: RouteFrame, s_m: npt.ArrayLike, d_m: npt.ArrayLike) -> N
 
 
 def _evaluate(frame: RouteFrame, s: NDArrayFloat) -> tuple[NDArrayFloat, NDArrayFloat]:
-    """Positions (n, 2) and unit tangents (n, 2) of the uniform cubic B-spline, linear past the ends."""
-    ctrl = frame.control_m
+    """Positions (n, 2) and unit tangents (n, 2) at arc lengths s (n,), linear past the ends."""
+    inside_s = np.clip(s, 0.0, frame.length_m)
+    pos, tan = _evaluate_at_u(
+        frame.control_m, frame.spacing_m, np.interp(inside_s, frame.table_s_m, frame.table_u)
+    )
+    pos = pos + (s - inside_s)[:, None] * tan
+    return pos, tan
+
+
+def _evaluate_at_u(
+    ctrl: NDArrayFloat, spacing_m: float, u: NDArrayFloat
+) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """The uniform cubic B-spline of control points (P, 2) at parameters u (n,), linear past the ends."""
     padded = np.concatenate([2 * ctrl[:1] - ctrl[1:2], ctrl, 2 * ctrl[-1:] - ctrl[-2:-1]])
     u_max = len(ctrl) - 1
-    u = s / frame.spacing_m
     inside = np.clip(u, 0.0, u_max)
     seg = np.minimum(np.floor(inside).astype(np.int64), u_max - 1)
     t = (inside - seg)[:, None]
@@ -105,5 +130,5 @@ def _evaluate(frame: RouteFrame, s: NDArrayFloat) -> tuple[NDArrayFloat, NDArray
     pos = (omt**3 * c0 + (3 * t3 - 6 * t2 + 4) * c1 + (-3 * t3 + 3 * t2 + 3 * t + 1) * c2 + t3 * c3) / 6.0
     der = (-(omt**2) * c0 + (3 * t2 - 4 * t) * c1 + (-3 * t2 + 2 * t + 1) * c2 + t2 * c3) / 2.0
     tan = der / np.maximum(np.hypot(der[:, 0], der[:, 1]), 1e-12)[:, None]
-    pos = pos + ((u - inside) * frame.spacing_m)[:, None] * tan
+    pos = pos + ((u - inside) * spacing_m)[:, None] * tan
     return pos, tan
