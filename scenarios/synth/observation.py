@@ -8,12 +8,13 @@ drop out. The AV is always fully observed; one fully observed vehicle becomes th
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from records.arrays import NDArrayBool, NDArrayInt
-from scenarios.synth.traffic import N_STEPS, SimResult
+from scenarios.synth.traffic import N_STEPS, AgentPlan, SimResult
 
 CURRENT_STEP = 49
 SENSOR_RANGE_M = (70.0, 120.0)
@@ -45,6 +46,11 @@ def _track_id_maker(rng: np.random.Generator):
         return str(counter[0])
 
     return make
+
+
+def focal_candidates(plans: Sequence[AgentPlan]) -> NDArrayBool:
+    """(N,) agents that may become the focal track: moving vehicles and buses."""
+    return np.array([p.kind in ("vehicle", "bus") and not p.held for p in plans])
 
 
 def record_tracks(

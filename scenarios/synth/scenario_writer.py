@@ -6,6 +6,7 @@ share one frame, as in AV2.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,14 +32,11 @@ def to_city_frame(scene: Scene, sim: SimResult) -> SimResult:
     """The simulation's states rotated and translated into the city frame."""
     c, s = np.cos(scene.rotation_rad), np.sin(scene.rotation_rad)
     rot = np.array([[c, -s], [s, c]])
-    return SimResult(
+    return replace(
+        sim,
         xy_m=sim.xy_m @ rot.T + scene.translation_m,
         heading_rad=np.mod(sim.heading_rad + scene.rotation_rad + np.pi, 2 * np.pi) - np.pi,
         velocity_mps=sim.velocity_mps @ rot.T,
-        on_map=sim.on_map,
-        av_conflict=sim.av_conflict,
-        av_goes=sim.av_goes,
-        yields_to_av=sim.yields_to_av,
     )
 
 

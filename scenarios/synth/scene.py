@@ -4,6 +4,10 @@ Variants decide the interaction: "conflict" scenes send cross traffic, oncoming 
 pedestrians towards the AV's path so that they arrive around the AV's own arrival; "quiet" scenes
 hold cross traffic at a red light, keep pedestrians at the kerb and move everyone else along or away.
 Layout shares are fixed (`LAYOUT_SHARES`) so that all six strata of the study occur.
+
+Profile "known_truth" (`PROFILES`) composes junction conflict scenes only, with the AV and the
+cross traffic still outside their approach windows at t = 49, so that who gives way to the AV is
+undecided at t = 49 (drawn then, see `decisions`) and `coupling` shows in the future.
 """
 
 from __future__ import annotations
@@ -35,6 +39,12 @@ CONFLICT_SHARE = {
 }
 FAR_JUNCTION_SHARE = 0.15  # AV more than 50 m before the junction at t = 49
 CITIES = ("synth-harbor", "synth-mesa", "synth-ridge")
+PROFILES = ("default", "known_truth")
+# known_truth: junctions only, always with cross traffic, the AV and the cross traffic placed so that
+# no AV conflict's gate is open at t = 49 (AV lead = time to the stop line beyond the 5 s window)
+KNOWN_TRUTH_LAYOUT_SHARES = {"four_way": 0.6, "t_junction": 0.4}
+KNOWN_TRUTH_AV_LEAD_S = (5.1, 5.6)
+KNOWN_TRUTH_CROSS_S = (-0.8, 0.8)
 STATIC_TYPES = ("static", "background", "construction", "riderless_bicycle")
 
 
@@ -175,11 +185,15 @@ def _build_network(layout: str, rng: np.random.Generator, conflict: bool) -> Roa
     )
 
 
-def compose_scene(rng: np.random.Generator) -> Scene:
+def compose_scene(rng: np.random.Generator, profile: str = "default") -> Scene:
     """Draw one scene: layout, variant, AV, traffic, pedestrians, cyclists and static objects."""
-    names = list(LAYOUT_SHARES)
-    layout = names[int(rng.choice(len(names), p=np.array(list(LAYOUT_SHARES.values()))))]
-    conflict = bool(rng.random() < CONFLICT_SHARE[layout])
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    known_truth = profile == "known_truth"
+    shares = KNOWN_TRUTH_LAYOUT_SHARES if known_truth else LAYOUT_SHARES
+    names = list(shares)
+    layout = names[int(rng.choice(len(names), p=np.array(list(shares.values()))))]
+    conflict = bool(rng.random() < (1.0 if known_truth else CONFLICT_SHARE[layout]))
     network = _build_network(layout, rng, conflict)
     placer = _Placer(network, rng)
     junction = layout in ("four_way", "t_junction")
@@ -189,8 +203,11 @@ def compose_scene(rng: np.random.Generator) -> Scene:
     chain_m = _chain_length_m(network, tuple(av_chain))
     av_speed = float(rng.uniform(6.0, 13.0))
     if junction or layout == "fork":
-        far = rng.random() < FAR_JUNCTION_SHARE
-        d49_m = float(rng.uniform(58.0, 80.0) if far else rng.uniform(10.0, 40.0))
+        if known_truth:  # just outside every approach window at t = 49: the choices are still open
+            d49_m = av_speed * float(rng.uniform(*KNOWN_TRUTH_AV_LEAD_S)) + 8.0
+        else:
+            far = rng.random() < FAR_JUNCTION_SHARE
+            d49_m = float(rng.uniform(58.0, 80.0) if far else rng.uniform(10.0, 40.0))
         s49_m = chain_m - d49_m
     else:
         s49_m = roads.ARM_LENGTH_M - float(rng.uniform(15.0, 45.0))
@@ -234,7 +251,9 @@ def compose_scene(rng: np.random.Generator) -> Scene:
             chain = cross_chains[int(rng.integers(len(cross_chains)))]
             route = random_route(network, list(chain), _chain_length_m(network, chain) + 150.0, rng)
             speed = float(rng.uniform(6.0, 13.0))
-            arrive_s = av_arrival_s + float(rng.uniform(-3.0, 3.0))
+            arrive_s = av_arrival_s + float(
+                rng.uniform(*(KNOWN_TRUTH_CROSS_S if known_truth else (-3.0, 3.0)))
+            )
             lead = placer.vehicle(route, _chain_length_m(network, chain) - speed * arrive_s, speed)
             if lead is not None:
                 for k in range(int(rng.integers(0, 3))):

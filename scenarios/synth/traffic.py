@@ -1,14 +1,13 @@
-"""Interacting traffic on a 0.1 s step: IDM car following, gap acceptance at conflicts, AV coupling.
+"""The synthetic traffic model's static part: agent plans, constants, and who interacts with whom.
 
 Every agent (the AV at index 0, vehicles, cyclists, pedestrians) moves along a fixed path by arc
-length. Two kinds of interaction, both vectorized over agent pairs (N, N):
+length. Two kinds of interaction, both tabulated here once per scene as sparse pair lists:
 - following: agents whose paths share lanes see each other as leaders on the shared stretch;
 - conflicts: where paths cross or merge (turn lanes inside a junction, crosswalks), the agent that
-  yields treats a stopped obstacle before the conflict point as its leader until the other has passed.
-Who yields is decided once, from arrival times with a random component. For the AV's conflicts the
-other party either answers the AV's choice (yields when the AV goes, goes when the AV yields) or,
-with probability 1 - coupling, decides on its own from the same arrival-time rule; so `coupling`
-changes how the two futures depend on each other but not either party's marginal behaviour.
+  gives way treats a stopped obstacle before the conflict point as its leader while the other party
+  approaches and has not cleared it.
+The dynamics (IDM, the conflict gates, gap acceptance towards the AV) are `dynamics`; who gives way
+is drawn by `decisions`; `continuation` runs the history and the future from the state at t = 49.
 """
 
 from __future__ import annotations
@@ -23,11 +22,14 @@ from scenarios.synth.roads import RoadNetwork
 
 STEP_S = 0.1
 N_STEPS = 110
+CURRENT_STEP = 49
+N_FUTURE_STEPS = N_STEPS - CURRENT_STEP - 1
 PATH_SPACING_M = 0.5
 CONFLICT_RADIUS_M = 1.2
 LOOKAHEAD_S = 5.0
 MAX_WAIT_S = 8.0
 COMFORT_BRAKE_MPS2 = 6.0
+BRAKE_MPS2 = 2.0  # IDM comfortable deceleration
 ARRIVAL_NOISE_S = 0.8
 KIND_LENGTH_M = {"vehicle": 4.6, "bus": 12.0, "cyclist": 1.9, "motorcyclist": 2.2, "pedestrian": 0.6}
 
@@ -57,8 +59,10 @@ class SimResult:
     """Simulated states for N agents over T = 110 steps, and the decisions taken at conflicts.
 
     `on_map[n, t]` is False once agent n has run off the end of its path (left the mapped area).
-    `av_conflict[n]`: agent n's path conflicts with the AV's; `av_goes[n]`: the AV goes before n;
-    `yields_to_av[n]`: n gives way to the AV.
+    The decisions are the ones in force after t = 49: `av_conflict[n]`: agent n's path conflicts
+    with the AV's; `av_goes[n]`: the AV does not give way to n; `responsive[n]`: n answers the AV's
+    observed motion; `yields_to_av[n]`: n's intended answer (`av_goes` when responsive, else its own
+    draw; a responsive agent's actual behaviour follows the AV's motion, see `dynamics`).
     """
 
     xy_m: NDArrayFloat  # (N, T, 2)
@@ -68,6 +72,7 @@ class SimResult:
     av_conflict: NDArrayBool  # (N,)
     av_goes: NDArrayBool  # (N,)
     yields_to_av: NDArrayBool  # (N,)
+    responsive: NDArrayBool  # (N,) n answers the AV's actual motion (drawn with prob. `coupling`)
 
 
 def lane_conflicts(network: RoadNetwork) -> dict[tuple[int, int], tuple[float, float]]:
@@ -165,49 +170,59 @@ def _pair_tables(plans: list[AgentPlan], conflicts: dict) -> tuple[NDArrayFloat,
     return follow_offset, shared_from, shared_to, conflict_i, conflict_j
 
 
-def _decide_yields(
-    plans: list[AgentPlan], conflict_i: NDArrayFloat, coupling: float, rng: np.random.Generator
-) -> tuple[NDArrayBool, NDArrayBool, NDArrayBool, NDArrayBool]:
-    """Who gives way to whom: (yield_mat (N, N), av_conflict, av_goes, yields_to_av)."""
-    n = len(plans)
-    s0 = np.array([p.s0_m for p in plans])
-    v0 = np.maximum(np.array([p.speed0_mps for p in plans]), 1.0)
-    is_ped = np.array([p.kind == "pedestrian" for p in plans])
-    held = np.array([p.held for p in plans])
-    has_conflict = np.isfinite(conflict_i) & np.isfinite(conflict_i.T)
-    arrival_s = np.where(has_conflict, (np.nan_to_num(conflict_i) - s0[:, None]) / v0[:, None], 0.0)
-    noise_s = rng.normal(0.0, ARRIVAL_NOISE_S, (n, n))
-    score = arrival_s - arrival_s.T + noise_s - noise_s.T  # antisymmetric: > 0 means i arrives later
-    yield_mat = has_conflict & (score > 0)
-    # pedestrians have priority on crosswalks and never give way; nobody yields to a held agent
-    yield_mat |= has_conflict & ~is_ped[:, None] & is_ped[None, :]
-    yield_mat &= ~is_ped[:, None]
-    yield_mat &= ~held[None, :]
-    av_conflict = has_conflict[0] & ~is_ped & ~held
-    av_conflict[0] = False
-    av_goes = av_conflict & ~yield_mat[0]
-    own_score = arrival_s[:, 0] - arrival_s[0, :] + rng.normal(0.0, ARRIVAL_NOISE_S * np.sqrt(2.0), n)
-    responsive = rng.random(n) < coupling
-    yields_to_av = av_conflict & np.where(responsive, av_goes, own_score > 0)
-    yield_mat[1:, 0] = np.where(av_conflict[1:], yields_to_av[1:], yield_mat[1:, 0])
-    return yield_mat, av_conflict, av_goes, yields_to_av
+@dataclass(frozen=True)
+class Tables:
+    """Everything static about one scene's simulation: paths, styles and the sparse pair lists.
+
+    Following pairs `(fi, fj)`: fi follows fj while fj is on their shared stretch. Conflict pairs
+    `(ci, cj)` are directed (both orders of every conflicting pair): ci's stop point before the
+    conflict, the conflict point on cj's path, where cj has cleared it. `rev[p]` is pair p reversed;
+    `c_av[p]`: pair p is "agent ci gives way to the AV" for an AV-conflict partner ci, the pair a
+    responsive agent decides by gap acceptance. `conflict_s_m[i, j]` is the conflict on i's path
+    (nan where none) and `has_conflict` where both paths carry it.
+    """
+
+    n: int
+    paths_m: NDArrayFloat  # (N, K, 2), padded with the last point
+    normals: NDArrayFloat  # (N, K, 2)
+    path_end_m: NDArrayFloat  # (N,)
+    lateral_m: NDArrayFloat
+    half_len_m: NDArrayFloat
+    desired_mps: NDArrayFloat
+    held: NDArrayBool
+    is_ped: NDArrayBool
+    accel_max_mps2: NDArrayFloat
+    headway_s: NDArrayFloat
+    jam_gap_m: NDArrayFloat
+    dyn_scale: NDArrayFloat
+    fi: np.ndarray
+    fj: np.ndarray
+    f_offset_m: NDArrayFloat
+    f_from_m: NDArrayFloat
+    f_to_m: NDArrayFloat
+    f_len_m: NDArrayFloat
+    ci: np.ndarray
+    cj: np.ndarray
+    rev: np.ndarray
+    c_stop_m: NDArrayFloat
+    c_conflict_i_m: NDArrayFloat
+    c_conflict_j_m: NDArrayFloat
+    c_clear_m: NDArrayFloat
+    c_av: NDArrayBool
+    conflict_s_m: NDArrayFloat  # (N, N)
+    has_conflict: NDArrayBool  # (N, N)
+    av_conflict: NDArrayBool  # (N,)
+    s0_m: NDArrayFloat
+    v0_mps: NDArrayFloat
 
 
-def simulate(
-    plans: list[AgentPlan],
-    network: RoadNetwork,
-    coupling: float,
-    rng: np.random.Generator,
-    conflicts: dict | None = None,
-) -> SimResult:
-    """Run the 110-step simulation; agent 0 is the AV."""
-    if not 0.0 <= coupling <= 1.0:
-        raise ValueError(f"coupling must lie in [0, 1], got {coupling}")
+def build_tables(
+    plans: list[AgentPlan], network: RoadNetwork, rng: np.random.Generator, conflicts: dict | None = None
+) -> Tables:
+    """Tabulate a scene; draws each agent's acceleration and headway from `rng` (its driving style)."""
     n = len(plans)
     conflicts = lane_conflicts(network) if conflicts is None else conflicts
     follow_offset, shared_from, shared_to, conflict_i, conflict_j = _pair_tables(plans, conflicts)
-    yield_mat, av_conflict, av_goes, yields_to_av = _decide_yields(plans, conflict_i, coupling, rng)
-
     k_max = max(len(p.path_m) for p in plans)
     paths = np.zeros((n, k_max, 2))
     normals = np.zeros((n, k_max, 2))
@@ -215,83 +230,70 @@ def simulate(
     for i, p in enumerate(plans):
         k = len(p.path_m)
         paths[i, :k], paths[i, k:] = p.path_m, p.path_m[-1]
-        normals[i, :k], normals[i, k:] = geo.left_normals(p.path_m), geo.left_normals(p.path_m)[-1]
+        left = geo.left_normals(p.path_m)
+        normals[i, :k], normals[i, k:] = left, left[-1]
         path_end_m[i] = (k - 1) * PATH_SPACING_M
-    lateral_m = np.array([p.lateral_m for p in plans])
     length_m = np.array([KIND_LENGTH_M[p.kind] for p in plans])
-    desired = np.array([p.desired_mps for p in plans])
     held = np.array([p.held for p in plans])
     is_ped = np.array([p.kind == "pedestrian" for p in plans])
     accel_max = np.where(is_ped, 1.0, rng.uniform(1.2, 2.0, n))
     headway_s = rng.uniform(1.0, 1.8, n)
-    jam_gap_m = np.where(is_ped, 0.5, 2.0)
-    brake_mps2 = 2.0
     half_len = 0.5 * length_m
-    # sparse pair lists: (i follows j on a shared stretch) and (i gives way to j at a conflict)
     fi, fj = np.nonzero(np.isfinite(follow_offset))
-    f_offset, f_from, f_to = follow_offset[fi, fj], shared_from[fi, fj], shared_to[fi, fj]
-    f_len = half_len[fi] + half_len[fj]
-    ci, cj = np.nonzero(yield_mat)
-    c_stop_m = conflict_i[ci, cj] - (half_len[ci] + 1.5)
+    has_conflict = np.isfinite(conflict_i) & np.isfinite(conflict_i.T)
+    ci, cj = np.nonzero(has_conflict)
+    index = np.full((n, n), -1)
+    index[ci, cj] = np.arange(len(ci))
+    av_conflict = has_conflict[0] & ~is_ped & ~held
+    av_conflict[0] = False
     c_conflict_j = conflict_j[ci, cj]
-    c_clear_m = c_conflict_j + half_len[cj] + 2.0
-    pair_i = np.concatenate([fi, ci])
-    rows = np.arange(n)
-    dyn_scale = 1.0 / (2.0 * np.sqrt(accel_max * brake_mps2))
+    return Tables(
+        n=n,
+        paths_m=paths,
+        normals=normals,
+        path_end_m=path_end_m,
+        lateral_m=np.array([p.lateral_m for p in plans]),
+        half_len_m=half_len,
+        desired_mps=np.array([p.desired_mps for p in plans]),
+        held=held,
+        is_ped=is_ped,
+        accel_max_mps2=accel_max,
+        headway_s=headway_s,
+        jam_gap_m=np.where(is_ped, 0.5, 2.0),
+        dyn_scale=1.0 / (2.0 * np.sqrt(accel_max * BRAKE_MPS2)),
+        fi=fi,
+        fj=fj,
+        f_offset_m=follow_offset[fi, fj],
+        f_from_m=shared_from[fi, fj],
+        f_to_m=shared_to[fi, fj],
+        f_len_m=half_len[fi] + half_len[fj],
+        ci=ci,
+        cj=cj,
+        rev=index[cj, ci],
+        c_stop_m=conflict_i[ci, cj] - (half_len[ci] + 1.5),
+        c_conflict_i_m=conflict_i[ci, cj],
+        c_conflict_j_m=c_conflict_j,
+        c_clear_m=c_conflict_j + half_len[cj] + 2.0,
+        c_av=(cj == 0) & av_conflict[ci],
+        conflict_s_m=conflict_i,
+        has_conflict=has_conflict,
+        av_conflict=av_conflict,
+        s0_m=np.array([p.s0_m for p in plans], dtype=float),
+        v0_mps=np.where(held, 0.0, np.array([p.speed0_mps for p in plans], dtype=float)),
+    )
 
-    s = np.array([p.s0_m for p in plans], dtype=float)
-    v = np.where(held, 0.0, np.array([p.speed0_mps for p in plans], dtype=float))
-    waited_s = np.zeros(n)
-    gave_up = np.zeros(n, dtype=bool)
-    s_hist = np.empty((n, N_STEPS))
-    v_hist = np.empty((n, N_STEPS))
-    for t in range(N_STEPS):
-        s_hist[:, t], v_hist[:, t] = s, v
-        s_lead = s[fj]
-        pos_in_i = s_lead + f_offset
-        ahead = (s_lead >= f_from) & (s_lead <= f_to) & (pos_in_i > s[fi])
-        follow_gap = np.where(ahead, pos_in_i - s[fi] - f_len, np.inf)
-        # virtual stop before a conflict while the other party is coming and has not cleared it
-        stop_gap = c_stop_m - s[ci]
-        v_i = v[ci]
-        waiting = (
-            ((c_conflict_j - s[cj]) < v[cj] * LOOKAHEAD_S + 8.0)
-            & (s[cj] < c_clear_m)
-            & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0)
-            & ~gave_up[ci]
-        )
-        virtual_gap = np.where(waiting, np.maximum(stop_gap, 0.01), np.inf)
-        gaps = np.concatenate([follow_gap, virtual_gap])
-        lead_v = np.concatenate([v[fj], np.zeros(len(ci))])
-        v_pair = v[pair_i]
-        wanted = (
-            jam_gap_m[pair_i] + v_pair * headway_s[pair_i] + v_pair * (v_pair - lead_v) * dyn_scale[pair_i]
-        )
-        term = np.where(np.isfinite(gaps), (np.maximum(wanted, 0.0) / np.maximum(gaps, 0.1)) ** 2, 0.0)
-        interaction = np.zeros(n)
-        np.maximum.at(interaction, pair_i, term)
-        # IDM acceleration, the most constraining leader (real or virtual) binding
-        free = 1.0 - (v / np.maximum(desired, 0.1)) ** 4
-        accel = np.clip(accel_max * (free - interaction), -8.0, accel_max)
-        v = np.where(held, 0.0, np.maximum(v + accel * STEP_S, 0.0))
-        s = np.minimum(s + v * STEP_S, path_end_m)
-        v = np.where(s >= path_end_m, 0.0, v)
-        stuck = np.zeros(n, dtype=bool)
-        stuck[ci[waiting]] = True
-        stuck &= v < 0.3
-        waited_s = np.where(stuck, waited_s + STEP_S, 0.0)
-        gave_up |= waited_s > MAX_WAIT_S
 
-    # states from arc length
-    idx_f = s_hist / PATH_SPACING_M
+def positions(tables: Tables, s_m: NDArrayFloat, v_mps: NDArrayFloat) -> tuple[NDArrayFloat, ...]:
+    """(xy (..., N, T, 2), heading (..., N, T), velocity (..., N, T, 2)) from arc lengths (..., N, T)."""
+    k_max = tables.paths_m.shape[1]
+    idx_f = s_m / PATH_SPACING_M
     i0 = np.minimum(np.floor(idx_f).astype(int), k_max - 2)
     frac = (idx_f - i0)[..., None]
-    agent = rows[:, None]
-    centre = paths[agent, i0] * (1 - frac) + paths[agent, i0 + 1] * frac
-    normal = normals[agent, i0] * (1 - frac) + normals[agent, i0 + 1] * frac
-    xy_m = centre + lateral_m[:, None, None] * normal
-    direction = paths[agent, i0 + 1] - paths[agent, i0]
+    agent = np.arange(tables.n)[:, None]
+    centre = tables.paths_m[agent, i0] * (1 - frac) + tables.paths_m[agent, i0 + 1] * frac
+    normal = tables.normals[agent, i0] * (1 - frac) + tables.normals[agent, i0 + 1] * frac
+    xy_m = centre + tables.lateral_m[:, None, None] * normal
+    direction = tables.paths_m[agent, i0 + 1] - tables.paths_m[agent, i0]
     heading = np.arctan2(direction[..., 1], direction[..., 0])
-    velocity = v_hist[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-    on_map = s_hist < path_end_m[:, None] - 0.01
-    return SimResult(xy_m, heading, velocity, on_map, av_conflict, av_goes, yields_to_av)
+    velocity = v_mps[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    return xy_m, heading, velocity

@@ -1,7 +1,11 @@
 """Write a whole synthetic AV2 world: `<out>/{train,val}/<id>/scenario_<id>.parquet` + map archive.
 
-Each scenario is drawn from its own random stream derived from (seed, partition, index), so a
-scenario's files depend on nothing else (same seed -> byte-identical files, any worker count).
+Each scenario is drawn from its own random streams derived from (seed, partition, index), so a
+scenario's files depend on nothing else (same seed -> byte-identical files, any worker count): the
+scene, its history and the sensor model from one stream, the choices drawn at t = 49 for the
+future from a second (`scenario_streams`). `<out>/synth_world.json` (`MANIFEST_NAME`) records the
+generator version, seed, coupling, profile and each scenario id's partition and index, so that
+`scenarios.synth.rollout` can regenerate a scenario's state at t = 49 from the files' root.
 Scenarios are written into `<out>/.partial/` and renamed into place, so a killed run leaves no
 half-written scenario folder and a rerun skips the complete ones.
 """
@@ -9,6 +13,7 @@ half-written scenario folder and a rerun skips the complete ones.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import uuid
@@ -22,11 +27,13 @@ import numpy as np
 
 from records.scenario import ACTOR_RADIUS_M, MAX_TRAFFIC_ACTORS
 from scenarios.synth import observation, scenario_writer
+from scenarios.synth.continuation import world_run
 from scenarios.synth.map_writer import write_map_archive
-from scenarios.synth.scene import compose_scene
-from scenarios.synth.traffic import simulate
+from scenarios.synth.scene import PROFILES, compose_scene
 
 PARTITIONS = ("train", "val")
+GENERATOR_VERSION = 2  # 2: choices not committed by t = 49 are drawn at t = 49; responsive gap acceptance
+MANIFEST_NAME = "synth_world.json"
 DYNAMIC_KINDS = ("vehicle", "pedestrian", "cyclist", "motorcyclist", "bus")
 
 
@@ -70,6 +77,56 @@ def scenario_id_for(seed: int, partition: str, index: int) -> str:
     return str(uuid.UUID(bytes=scenario_key(seed, partition, index)[:16], version=4))
 
 
+def scenario_streams(
+    seed: int, partition: str, index: int
+) -> tuple[np.random.Generator, np.random.Generator]:
+    """(scene/history/sensor stream, future-choices stream) of one scenario."""
+    key = scenario_key(seed, partition, index)
+    future_key = hashlib.sha256(key + b"/future").digest()
+    return (
+        np.random.default_rng(np.frombuffer(key, dtype=np.uint32)),
+        np.random.default_rng(np.frombuffer(future_key, dtype=np.uint32)),
+    )
+
+
+def manifest_entry(seed: int, coupling: float, profile: str) -> dict:
+    """The world-level keys of the manifest (everything but the scenario list)."""
+    return {
+        "generator": "scenarios.synth",
+        "version": GENERATOR_VERSION,
+        "seed": seed,
+        "coupling": coupling,
+        "profile": profile,
+    }
+
+
+def _write_manifest(
+    out_dir: Path, seed: int, coupling: float, profile: str, n_train: int, n_val: int
+) -> None:
+    """Add this run's scenarios to `<out>/synth_world.json`; a manifest of other settings is an error."""
+    path = out_dir / MANIFEST_NAME
+    head = manifest_entry(seed, coupling, profile)
+    scenarios: dict[str, dict] = {}
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: unreadable synthetic-world manifest ({exc})") from exc
+        old_head = {k: old.get(k) for k in head}
+        if old_head != head:
+            raise ValueError(
+                f"{path}: this folder holds a synthetic world written with {old_head}, not {head}; "
+                "write the new world into another folder"
+            )
+        scenarios = dict(old.get("scenarios", {}))
+    for partition, n in (("train", n_train), ("val", n_val)):
+        for index in range(n):
+            scenarios[scenario_id_for(seed, partition, index)] = {"partition": partition, "index": index}
+    tmp = path.with_suffix(f".tmp-{os.getpid()}")
+    tmp.write_text(json.dumps({**head, "scenarios": dict(sorted(scenarios.items()))}, indent=1))
+    os.replace(tmp, path)
+
+
 def _future_counts(
     tracks: list[observation.RecordedTrack], kinds: list[str], xy_m: np.ndarray
 ) -> tuple[int, int]:
@@ -90,19 +147,20 @@ def _future_counts(
     return 60 * len(chosen), observed
 
 
-def generate_scenario(out_dir: Path, seed: int, partition: str, index: int, coupling: float) -> ScenarioStats:
+def generate_scenario(
+    out_dir: Path, seed: int, partition: str, index: int, coupling: float, profile: str = "default"
+) -> ScenarioStats:
     """Generate and write one scenario folder (skipped when it is already complete)."""
     scenario_id = scenario_id_for(seed, partition, index)
-    rng = np.random.default_rng(np.frombuffer(scenario_key(seed, partition, index), dtype=np.uint32))
-    scene = compose_scene(rng)
+    rng, future_rng = scenario_streams(seed, partition, index)
+    scene = compose_scene(rng, profile)
     final = out_dir / partition / scenario_id
     parquet_name = f"scenario_{scenario_id}.parquet"
     map_name = f"log_map_archive_{scenario_id}.json"
     if (final / parquet_name).is_file() and (final / map_name).is_file():
         return ScenarioStats(partition, scenario_id, scene.layout, False, 0, 0)
-    sim = simulate(list(scene.plans), scene.network, coupling, rng)
-    is_vehicle = np.array([p.kind in ("vehicle", "bus") and not p.held for p in scene.plans])
-    tracks, focal_id = observation.record_tracks(sim, is_vehicle, rng)
+    _, _, sim = world_run(list(scene.plans), scene.network, coupling, rng, future_rng)
+    tracks, focal_id = observation.record_tracks(sim, observation.focal_candidates(scene.plans), rng)
     sim_city = scenario_writer.to_city_frame(scene, sim)
     scenario = scenario_writer.build_scenario(scene, sim_city, tracks, focal_id, scenario_id, rng)
     network_city = scene.network.transformed(scene.rotation_rad, scene.translation_m)
@@ -121,9 +179,9 @@ def generate_scenario(out_dir: Path, seed: int, partition: str, index: int, coup
     return ScenarioStats(partition, scenario_id, scene.layout, True, pairs, observed)
 
 
-def _generate_many(args: tuple[Path, int, str, list[int], float]) -> list[ScenarioStats]:
-    out_dir, seed, partition, indices, coupling = args
-    return [generate_scenario(out_dir, seed, partition, i, coupling) for i in indices]
+def _generate_many(args: tuple[Path, int, str, list[int], float, str]) -> list[ScenarioStats]:
+    out_dir, seed, partition, indices, coupling, profile = args
+    return [generate_scenario(out_dir, seed, partition, i, coupling, profile) for i in indices]
 
 
 def _single_threaded_worker() -> None:
@@ -147,20 +205,27 @@ def write_synthetic_world(
     coupling: float = 1.0,
     workers: int = 1,
     progress: bool = True,
+    profile: str = "default",
 ) -> SynthSummary:
-    """Write `n_train` + `n_val` synthetic scenarios in the AV2 layout; deterministic by `seed`, resumable."""
+    """Write `n_train` + `n_val` synthetic scenarios in the AV2 layout; deterministic by `seed`, resumable.
+
+    `profile` picks the scene composer's profile (`scene.PROFILES`).
+    """
     if n_train < 0 or n_val < 0:
         raise ValueError(f"scenario counts must be >= 0, got train={n_train} val={n_val}")
     if not 0.0 <= coupling <= 1.0:
         raise ValueError(f"coupling must lie in [0, 1], got {coupling}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    _write_manifest(out_dir, seed, coupling, profile, n_train, n_val)
     shutil.rmtree(out_dir / ".partial", ignore_errors=True)  # leftovers of a killed run
     chunk = chunk_size(n_train + n_val, workers)
     jobs = [
-        (out_dir, seed, partition, list(range(start, min(start + chunk, n))), coupling)
+        (out_dir, seed, partition, list(range(start, min(start + chunk, n))), coupling, profile)
         for partition, n in (("train", n_train), ("val", n_val))
         for start in range(0, n, chunk)
     ]

@@ -16,8 +16,8 @@ from av2.map.map_api import ArgoverseStaticMap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from scenarios.synth import continuation
 from scenarios.synth import scene as scene_module
-from scenarios.synth import traffic
 from scenarios.synth.world import (
     SynthSummary,
     chunk_size,
@@ -135,7 +135,7 @@ def _cross_decisions(coupling: float, n_scenes: int) -> tuple[np.ndarray, np.nda
         if scene.variant != "conflict":
             continue
         n_scenes -= 1
-        sim = traffic.simulate(list(scene.plans), scene.network, coupling, rng)
+        sim = continuation.simulate(list(scene.plans), scene.network, coupling, rng)
         av_goes.extend(sim.av_goes[sim.av_conflict])
         yields.extend(sim.yields_to_av[sim.av_conflict])
     return np.array(av_goes), np.array(yields)
@@ -151,20 +151,29 @@ def test_coupling_ties_cross_traffic_to_the_av() -> None:
 
 
 def test_yielding_shows_in_the_trajectories() -> None:
-    """A cross vehicle that yields to the AV slows down more than one that goes first."""
+    """Same scene and draws, a partner told to give way to the AV never gets further than told to go.
+
+    (Compared counterfactually: with choices drawn at t = 49, a pooled speed-drop comparison across
+    scenes mixes in every other interaction of the partner.)
+    """
+    from scenarios.synth import decisions
+
     rng = np.random.default_rng(9)
-    slow_yield, slow_go = [], []
-    for _ in range(60):
+    held_back = []
+    for _ in range(40):
         scene = scene_module.compose_scene(rng)
         if scene.variant != "conflict":
             continue
-        sim = traffic.simulate(list(scene.plans), scene.network, 1.0, rng)
-        speed = np.hypot(sim.velocity_mps[..., 0], sim.velocity_mps[..., 1])
-        drop = speed[:, 0] - speed.min(axis=1)
-        for n in np.flatnonzero(sim.av_conflict):
-            (slow_yield if sim.yields_to_av[n] else slow_go).append(drop[n])
-    assert len(slow_yield) > 5 and len(slow_go) > 5
-    assert np.mean(slow_yield) > np.mean(slow_go) + 0.5
+        snap = continuation.run_history(list(scene.plans), scene.network, 0.0, rng)
+        base = continuation.future_decisions(snap, 0.0, np.random.default_rng(3))
+        for p in np.flatnonzero(snap.tables.c_av & ~snap.committed[0]):
+            partner = snap.tables.ci[p]
+            y = np.repeat(base.yields, 2, axis=0)
+            y[0, p], y[1, p] = True, False
+            s, _ = continuation.run_future(snap, decisions.Decisions(y, np.zeros_like(y)))
+            held_back.append(s[1, partner, -1] - s[0, partner, -1])
+    assert len(held_back) > 10
+    assert min(held_back) > -0.01 and max(held_back) > 1.0
 
 
 def test_bad_arguments_are_rejected(tmp_path: Path) -> None:
