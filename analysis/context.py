@@ -1,8 +1,14 @@
-"""Everything one analysis pass reads from the warehouse, loaded once, plus its bootstrap draws."""
+"""What one analysis pass reads from the warehouse, each part loaded once and only when asked for.
+
+The study cells (`mart_scenario_effects`) and the bootstrap draws are loaded at once; the
+concentration cells (`mart_scenario_concentration`) only on first use, so `python -m analysis.funnel`
+or `effects` never reads them.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from analysis.bootstrap import DEFAULT_REPLICATES, DEFAULT_SEED
@@ -22,18 +28,25 @@ class AnalysisContext:
 
     db_path: Path
     cells: StudyCells
-    concentration: ConcentrationCells
     resamples: Resamples
+
+    @cached_property
+    def concentration(self) -> ConcentrationCells:
+        """Candidate-averaged concentration on the cells' axes, read on first use (then kept)."""
+        con = connect_read_only(self.db_path)
+        try:
+            return load_concentration_cells(con, self.cells.axes)
+        finally:
+            con.close()
 
 
 def load_context(
     db_path: str | Path, replicates: int = DEFAULT_REPLICATES, seed: int = DEFAULT_SEED
 ) -> AnalysisContext:
-    """Read the cells through a read-only connection (closed again) and draw the resamples."""
+    """Read the study cells through a read-only connection (closed again) and draw the resamples."""
     con = connect_read_only(db_path)
     try:
         cells = load_study_cells(con)
-        concentration = load_concentration_cells(con, cells.axes)
     finally:
         con.close()
-    return AnalysisContext(Path(db_path), cells, concentration, draw_resamples(cells.axes, replicates, seed))
+    return AnalysisContext(Path(db_path), cells, draw_resamples(cells.axes, replicates, seed))

@@ -1,4 +1,4 @@
-"""Load the warehouse views the analysis needs into dense (setting, run, scenario) numpy arrays.
+"""Load the marts the analysis needs (`warehouse.marts`) into dense (setting, run, scenario) arrays.
 
 SQL (`sql/queries/analysis_*.sql`) shapes the cells; this module only reshapes them. Missing
 (run, scenario) cells (a failed scenario) are carried as `present == False` with zeros in the
@@ -23,6 +23,18 @@ from sql import load_sql
 def query(con: duckdb.DuckDBPyConnection, name: str, params: dict[str, object] | None = None) -> pl.DataFrame:
     """Run `sql/queries/<name>.sql` with bind parameters and return the rows as Polars."""
     frame: pl.DataFrame = con.sql(load_sql(f"queries/{name}.sql"), params=params).pl()
+    return frame
+
+
+def query_scenario_run(con: duckdb.DuckDBPyConnection, name: str, params: dict[str, object]) -> pl.DataFrame:
+    """`query` of a query over one scenario-run (`$run_id`, `$scenario_id`), on that one's facts only.
+
+    The candidate-grain views it reads are evaluated over those facts (`warehouse.restricted`), not
+    expanded over the whole store first: the same rows, at a cost that does not grow with the store.
+    """
+    from warehouse.restricted import restrict_query
+
+    frame: pl.DataFrame = con.sql(restrict_query(load_sql(f"queries/{name}.sql")), params=params).pl()
     return frame
 
 

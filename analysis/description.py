@@ -148,8 +148,13 @@ def study_description_table(
 def main(argv: list[str] | None = None) -> None:
     """CLI: print the study description."""
     from analysis.cli import run_query_cli
+    from analysis.data import load_concentration_cells, load_study_cells
 
-    run_query_cli("The paper's descriptive numbers beside this study's.", study_description_table, argv)
+    def compute(con: duckdb.DuckDBPyConnection) -> pl.DataFrame:
+        # The N_eff row from the stored concentration cells (marts), not from the views behind it.
+        return study_description_table(con, load_concentration_cells(con, load_study_cells(con).axes))
+
+    run_query_cli("The paper's descriptive numbers beside this study's.", compute, argv)
 
 
 if __name__ == "__main__":

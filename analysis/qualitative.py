@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import duckdb
 import polars as pl
 
-from analysis.data import query
+from analysis.data import query, query_scenario_run
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ def pick_decision_change(
     if pick.height == 0:
         return None
     run_id, scenario_id, route_id = (pick[c][0] for c in ("run_id", "scenario_id", "route_id"))
-    costs = query(
+    costs = query_scenario_run(
         con,
         "analysis_candidate_costs",
         {"setting_id": setting_id, "run_id": run_id, "scenario_id": scenario_id, "route_id": route_id},

@@ -27,9 +27,17 @@ from analysis.design import design_check
 from analysis.effects import effect_rows
 from analysis.estimands import draw_resamples
 from analysis.funnel import funnel_table
+from analysis.known_truth import known_truth_analysis, load_known_truth
 from analysis.matching import matching_rows, path_table, select_matching_taus, selection_table
 from analysis.paper_style import paper_cells
 from analysis.qualitative import pick_decision_change, qualitative_table
+from analysis.reactive import (
+    REACTIVE_ESTIMAND,
+    ReactiveCells,
+    agreement_table,
+    load_reactive_cells,
+    reactive_rows,
+)
 from analysis.render import caption_with_note, write_table
 from analysis.sanity import forecast_sanity_table
 from analysis.store import write_intervals
@@ -66,6 +74,18 @@ CAPTIONS = {
     "beside the crossed bootstrap's actual half-width.",
     "study_description": "The paper's descriptive numbers beside this study's; counts compare as counts "
     "only where paper_sized (1,400 evaluation scenes, 300 support-development scenes, 12 runs).",
+    "reactive_aggregate": "Reactive outcomes at the reported settings: the same offline selections scored "
+    "against traffic that answers each of them; reactive regret difference (control minus joint) with "
+    "crossed, stratified and seed-t 95% intervals, beside the recorded-trajectory regret difference.",
+    "reactive_run_effects": "Run-level reactive regret effects (control minus joint) with fixed-run "
+    "scenario-bootstrap 95% intervals.",
+    "known_truth": "Known truth per world coupling and forecaster kind (and run) at the base setting: the "
+    "oracle's AV-traffic mutual information and the scenes the coupling moves by > 1 m, the decision funnel, "
+    "N_eff joint vs control, and the regret difference (control minus joint) with crossed, stratified and "
+    "fixed-run 95% intervals.",
+    "reactive_agreement": "Recorded vs reactive outcomes on the routes whose offline selections differ: "
+    "routes whose recorded and reactive regret contrasts have the same sign (rate with crossed 95% "
+    "interval), and the selections' recorded overlaps that reactive traffic avoids or causes.",
 }
 
 
@@ -82,8 +102,10 @@ def shown_settings(settings: pl.DataFrame) -> tuple[str, ...]:
     return tuple(shown["setting_id"].to_list())
 
 
-def aggregate_table(rows: pl.DataFrame, settings: pl.DataFrame) -> pl.DataFrame:
-    """Reported tau x training size: selection change, regret delta and its intervals."""
+def aggregate_table(
+    rows: pl.DataFrame, settings: pl.DataFrame, estimand: str = "regret_diff"
+) -> pl.DataFrame:
+    """Reported tau x training size: selection change, regret delta (`estimand`) and its intervals."""
     frames = []
     for tau, setting_id in reported_settings(settings):
         sub = rows.filter(
@@ -94,7 +116,7 @@ def aggregate_table(rows: pl.DataFrame, settings: pl.DataFrame) -> pl.DataFrame:
         rate = sub.filter(
             (pl.col("estimand") == "selection_change_rate") & (pl.col("method") == "crossed")
         ).select("train_size", pl.col("estimate").alias("selection_change_rate"))
-        regret = sub.filter(pl.col("estimand") == "regret_diff").pivot(
+        regret = sub.filter(pl.col("estimand") == estimand).pivot(
             on="method", index="train_size", values=["estimate", "lo", "hi"]
         )
         for column in ("lo_cluster2", "hi_cluster2"):  # rows without the analytic intervals
@@ -119,13 +141,15 @@ def aggregate_table(rows: pl.DataFrame, settings: pl.DataFrame) -> pl.DataFrame:
     return pl.concat(frames).sort("tau_m", "train_size", descending=[True, False])
 
 
-def run_effects_table(rows: pl.DataFrame, run_order: tuple[str, ...], settings: pl.DataFrame) -> pl.DataFrame:
-    """Per run: fixed-run regret effect and interval at each reported tau (tau = 4, then tau = 1)."""
+def run_effects_table(
+    rows: pl.DataFrame, run_order: tuple[str, ...], settings: pl.DataFrame, estimand: str = "regret_diff"
+) -> pl.DataFrame:
+    """Per run: fixed-run regret effect (`estimand`) and interval at each reported tau (tau = 4, then 1)."""
     out = pl.DataFrame({"run_id": list(run_order)})
     for tau, setting_id in reported_settings(settings):
         tag = f"tau{tau:g}"
         sub = rows.filter(
-            (pl.col("estimand") == "regret_diff")
+            (pl.col("estimand") == estimand)
             & (pl.col("method") == "fixed_run")
             & (pl.col("setting_id") == setting_id)
         ).select(
@@ -160,6 +184,33 @@ def sensitivities_table(
     return pl.concat(sweeps, how="diagonal").select("sweep", pl.exclude("sweep"))
 
 
+def reactive_tables(
+    effects: pl.DataFrame,
+    reactive_intervals: pl.DataFrame,
+    cells: ReactiveCells,
+    run_order: tuple[str, ...],
+    settings: pl.DataFrame,
+) -> dict[str, pl.DataFrame]:
+    """The reactive tables (`analysis.reactive`); none when the warehouse has no reactive outcomes."""
+    if not reactive_intervals.filter(pl.col("estimand") == REACTIVE_ESTIMAND).height:
+        return {}
+    rows = pl.concat([effects.filter(pl.col("estimand") == "selection_change_rate"), reactive_intervals])
+    recorded = aggregate_table(effects, settings).select(
+        "tau_m", "train_size", pl.col("regret_diff").alias("recorded_regret_diff")
+    )
+    aggregate = (
+        aggregate_table(rows, settings, REACTIVE_ESTIMAND)
+        .drop("cluster2_lo", "cluster2_hi")
+        .rename({"regret_diff": REACTIVE_ESTIMAND})
+        .join(recorded, on=["tau_m", "train_size"], how="left")
+    )
+    return {
+        "reactive_aggregate": aggregate,
+        "reactive_run_effects": run_effects_table(reactive_intervals, run_order, settings, REACTIVE_ESTIMAND),
+        "reactive_agreement": agreement_table(cells, reactive_intervals, settings),
+    }
+
+
 def build_all_tables(
     db_path: str | Path,
     out_dir: str | Path | None = None,
@@ -177,6 +228,8 @@ def build_all_tables(
         qualitative = qualitative_table(pick_decision_change(con))
         description = study_description_table(con, concentration)
         readings = load_reading_cells(con, cells.axes)
+        reactive = load_reactive_cells(con, cells.axes)
+        known = load_known_truth(con, cells.axes)
         note = data_source_note(query(con, "data_sources")["data_source"].to_list())
     finally:
         con.close()
@@ -188,7 +241,12 @@ def build_all_tables(
     selection = select_matching_taus(concentration)
     match_rows = matching_rows(cells, selection, resamples)
     by_reading = reading_rows(readings, resamples)
-    intervals = pl.concat([effects, conc_rows, match_rows, stored_rows(readings, by_reading)])
+    reactive_intervals = reactive_rows(reactive, resamples)
+    known_truth, known_rows = known_truth_analysis(known, cells, concentration, replicates, seed)
+    intervals = pl.concat(
+        [effects, conc_rows, match_rows, stored_rows(readings, by_reading), reactive_intervals]
+        + ([known_rows] if known_rows.height else [])
+    )
     settings = cells.axes.settings
     tables = {
         "aggregate": aggregate_table(effects, settings),
@@ -206,6 +264,8 @@ def build_all_tables(
         "study_description": description,
         "variance_components": variance,
         "design_check": design_check(components_from_rows(variance), effects),
+        **reactive_tables(effects, reactive_intervals, reactive, cells.axes.run_ids, settings),
+        **({"known_truth": known_truth} if known_truth.height else {}),
     }
     if out_dir is not None:
         displays = {**paper_cells(settings), "variance_components": variance_display}

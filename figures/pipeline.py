@@ -11,6 +11,7 @@ from typing import Any
 import duckdb
 
 from figures.funnel import build_funnel
+from figures.known_truth import build_known_truth
 from figures.pairing_comparison import build_pairing_comparison
 from figures.pairing_strength import build_pairing_strength
 from figures.query import MissingRelationError, open_warehouse, study_data_note
@@ -21,13 +22,15 @@ from figures.style import with_title_note
 from figures.temperature_sweep import build_temperature_sweep
 
 # name -> builder(con) -> (chart, data); the paper's Figs. 1-4 in its order (pairing comparison,
-# run forest, funnel, pairing strength), then the temperature sweep, which is no figure of the paper
+# run forest, funnel, pairing strength), then the temperature sweep and the known-truth figure (issue 13),
+# which are no figures of the paper
 SINGLE_FIGURES: dict[str, Callable[[duckdb.DuckDBPyConnection], tuple[Any, Any]]] = {
     "pairing_comparison": build_pairing_comparison,
     "run_forest": build_run_forest,
     "funnel": build_funnel,
     "pairing_strength": build_pairing_strength,
     "temperature_sweep": build_temperature_sweep,
+    "known_truth": build_known_truth,
 }
 VIEWER_PREFIX = "scenario_viewer"
 

@@ -18,6 +18,7 @@ from records.choices import data_source_note
 from sql import load_sql
 from warehouse.connection import connect
 from warehouse.errors import WarehouseError
+from warehouse.restricted import restrict_query
 
 # Which settings a figure shows comes from the warehouse's `settings` flags (is_base, reported, in_grid,
 # ...), written by ingest from planner.settings; the figure queries select by them.
@@ -59,7 +60,23 @@ def run_figure_query(
     con: duckdb.DuckDBPyConnection, name: str, params: Mapping[str, Any] | None = None
 ) -> pl.DataFrame:
     """Rows of `sql/queries/<name>.sql` with named bind parameters (`$tau_m` ...)."""
-    sql = load_sql(f"queries/{name}.sql")
+    return _run(con, name, load_sql(f"queries/{name}.sql"), params)
+
+
+def run_scenario_run_query(
+    con: duckdb.DuckDBPyConnection, name: str, params: Mapping[str, Any]
+) -> pl.DataFrame:
+    """`run_figure_query` of a query over one scenario-run (`$run_id`, `$scenario_id`), on its facts only.
+
+    The candidate-grain views it reads are evaluated over that scenario-run's facts
+    (`warehouse.restricted`) instead of being expanded over the whole store: the same rows.
+    """
+    return _run(con, name, restrict_query(load_sql(f"queries/{name}.sql")), params)
+
+
+def _run(
+    con: duckdb.DuckDBPyConnection, name: str, sql: str, params: Mapping[str, Any] | None
+) -> pl.DataFrame:
     try:
         return con.sql(sql, params=dict(params or {})).pl()
     except duckdb.CatalogException as exc:

@@ -5,7 +5,10 @@ arms at tau = 1 m, lambda = 1, unit footprint and 6 s, largest |regret_control -
 Each chart has two panels with the same map, AV modes (opacity = p_m) and route candidates, and the
 joint's and the control's selections highlighted; the traffic modes' opacity is the conditioned weight
 w_m(c) of the learned joint at its selection (left) and of the product control at its selection (right).
-Both axes share one metre scale (square domain on a square panel).
+Both axes share one metre scale (square domain on a square panel). A third panel shows the traffic
+the outcomes are scored against: every actor's recorded future (grey) and, where the warehouse has
+reactive outcomes, the reactive rollout answering each arm's selection (dashed, in the arm's colour;
+only actors whose reactive future leaves the recorded one are drawn, `reactive_traffic_paths`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import altair as alt
 import duckdb
 import polars as pl
 
-from figures.query import require_columns, run_figure_query
+from figures.query import require_columns, run_figure_query, run_scenario_run_query
 from figures.style import ARM_COLORS, configure, run_label
 from records.choices import Arm
 
@@ -46,6 +49,14 @@ LAYERS = {  # legend entry -> colour; drawing order follows the chart's layers
     "candidate": "#8c8c8c",
     "joint selection": ARM_COLORS["joint"],
     "control selection": ARM_COLORS["control"],
+    "recorded traffic": "#525252",
+    "reactive traffic (joint selection)": ARM_COLORS["joint"],
+    "reactive traffic (control selection)": ARM_COLORS["control"],
+}
+TRAFFIC_LAYER = {  # figure_viewer_traffic.traffic -> legend entry
+    "recorded": "recorded traffic",
+    "reactive_joint": "reactive traffic (joint selection)",
+    "reactive_control": "reactive traffic (control selection)",
 }
 MAP_KIND_LAYER = {
     "drivable_area": "drivable area",
@@ -63,6 +74,7 @@ class DecisionChange:
     map_points: pl.DataFrame  # element_id, kind, point_index, x_m, y_m
     candidate_points: pl.DataFrame  # candidate_id, joint_selected, control_selected, point_index, x_m, y_m
     forecast_points: pl.DataFrame  # mode, track_id, is_av, p, weight_joint, weight_control, point_index, ...
+    traffic_points: pl.DataFrame | None = None  # traffic ('recorded', 'reactive_joint', ...), track_id, ...
 
 
 def query_decision_changes(
@@ -84,10 +96,13 @@ def query_decision_changes(
                 pick=pick,
                 map_points=run_figure_query(con, "figure_viewer_map", {"scenario_id": pick["scenario_id"]}),
                 candidate_points=run_figure_query(con, "figure_viewer_candidates", {**ids, **chosen}),
-                forecast_points=run_figure_query(
+                forecast_points=run_scenario_run_query(
                     con,
                     "figure_viewer_forecast",
                     {"run_id": pick["run_id"], "setting_id": pick["setting_id"], **ids, **chosen},
+                ),
+                traffic_points=run_figure_query(
+                    con, "figure_viewer_traffic", {"scenario_id": pick["scenario_id"], **chosen}
                 ),
             )
         )
@@ -201,8 +216,62 @@ def _panel(change: DecisionChange, arm: Arm, x_dom: list[float], y_dom: list[flo
     )
 
 
+def _traffic_panel(change: DecisionChange, x_dom: list[float], y_dom: list[float]) -> alt.LayerChart:
+    """Recorded traffic and each arm's reactive rollout, with both selections, on the same map."""
+    x = alt.X("x_m:Q", title="x (m, AV frame)", scale=alt.Scale(domain=x_dom, nice=False))
+    y = alt.Y("y_m:Q", title="y (m, AV frame)", scale=alt.Scale(domain=y_dom, nice=False))
+    order = alt.Order("point_index:Q")
+    assert change.traffic_points is not None
+    traffic = change.traffic_points.with_columns(
+        pl.col("traffic").replace_strict(TRAFFIC_LAYER, return_dtype=pl.String).alias("layer"),
+        pl.format("{}/{}", pl.col("traffic"), pl.col("track_id")).alias("path"),
+    )
+    lanes = (
+        alt.Chart(change.map_points.filter(pl.col("kind") != "drivable_area"))
+        .mark_line(clip=True, strokeWidth=1, color=LAYERS["lane centerline"])
+        .encode(x=x, y=y, order=order, detail="element_id:N")
+    )
+    recorded = (
+        alt.Chart(traffic.filter(pl.col("traffic") == "recorded"))
+        .mark_line(clip=True, strokeWidth=2, point=alt.OverlayMarkDef(size=12, filled=True))
+        .encode(x=x, y=y, order=order, detail="path:N", color=_color(), tooltip=["track_id:N", "layer:N"])
+    )
+    reactive = (
+        alt.Chart(traffic.filter(pl.col("traffic") != "recorded"))
+        .mark_line(clip=True, strokeWidth=2.5, strokeDash=[6, 3], point=alt.OverlayMarkDef(size=12))
+        .encode(x=x, y=y, order=order, detail="path:N", color=_color(), tooltip=["track_id:N", "layer:N"])
+    )
+    cand = change.candidate_points.filter(pl.col("joint_selected") | pl.col("control_selected")).with_columns(
+        pl.when(pl.col("joint_selected"))
+        .then(pl.lit("joint selection"))
+        .otherwise(pl.lit("control selection"))
+        .alias("layer")
+    )
+    selected = (
+        alt.Chart(cand)
+        .mark_line(clip=True, strokeWidth=3.5)
+        .encode(x=x, y=y, order=order, detail="candidate_id:N", color=_color(), tooltip=["candidate_id:N"])
+    )
+    n_reactive = traffic.filter(pl.col("traffic") != "recorded")["path"].n_unique()
+    title = (
+        "Traffic: recorded (solid) and reactive to each selection (dashed)"
+        if n_reactive
+        else "Traffic: recorded (no actor reacts differently to either selection)"
+    )
+    return alt.layer(lanes, recorded, reactive, selected).properties(
+        width=PANEL_PX, height=PANEL_PX, title=title
+    )
+
+
+def _reactive_note(pick: dict) -> str:
+    joint, control = pick.get("reactive_regret_joint"), pick.get("reactive_regret_control")
+    if joint is None or control is None:
+        return "no reactive outcomes in this warehouse"
+    return f"reactive regret joint {joint:.3f}, control {control:.3f}"
+
+
 def scenario_viewer_chart(change: DecisionChange) -> alt.HConcatChart:
-    """Two equal-scale panels (joint weights | control weights) of one decision change."""
+    """Equal-scale panels (joint weights | control weights | recorded and reactive traffic) of one change."""
     require_columns(pl.DataFrame([change.pick]), PICK_COLUMNS, "scenario viewer")
     for frame, name in (
         (change.map_points, "map"),
@@ -212,15 +281,22 @@ def scenario_viewer_chart(change: DecisionChange) -> alt.HConcatChart:
         require_columns(frame, POINT_COLUMNS, f"scenario viewer ({name})")
     x_dom, y_dom = square_domain_m(change.candidate_points, change.forecast_points.filter(pl.col("is_av")))
     pick = change.pick
+    panels = [_panel(change, "joint", x_dom, y_dom), _panel(change, "control", x_dom, y_dom)]
+    if change.traffic_points is not None and change.traffic_points.height:
+        require_columns(
+            change.traffic_points, ("traffic", "track_id", *POINT_COLUMNS), "scenario viewer (traffic)"
+        )
+        panels.append(_traffic_panel(change, x_dom, y_dom))
     chart = (
-        alt.hconcat(_panel(change, "joint", x_dom, y_dom), _panel(change, "control", x_dom, y_dom))
+        alt.hconcat(*panels)
         .properties(
             title=alt.TitleParams(
                 f"Decision change: {run_label(pick['train_size'], pick['seed'])}, "
                 f"scenario {pick['scenario_id']}",
                 subtitle=[
                     f"route {pick['route_id']} at {pick['setting_id']}; recorded-trajectory regret "
-                    f"joint {pick['regret_joint']:.3f}, control {pick['regret_control']:.3f}",
+                    f"joint {pick['regret_joint']:.3f}, control {pick['regret_control']:.3f}; "
+                    + _reactive_note(pick),
                     f"joint selects {pick['joint_candidate_id']}, "
                     f"control selects {pick['control_candidate_id']}; "
                     "AV-mode opacity = p_m; traffic-mode opacity = that panel's w_m(c)",

@@ -20,14 +20,20 @@ from planner.config import PlannerConfig
 from planner.settings import Setting, SettingFlags, setting_flags
 from records.arrays import NDArrayFloat
 from records.choices import ARMS, MODEL_KINDS, DataSource, ModelKind, RunSource, SplitRole
-from records.decisions import CandidateSet, RecordedOutcomes, RunScores, SettingDecisions
+from records.decisions import CandidateSet, ReactiveOutcomes, RecordedOutcomes, RunScores, SettingDecisions
 from records.forecast import N_MODES, JointForecast
+from records.reactive import ReactiveTraffic
 from records.scenario import AV_TRACK_ID, CURRENT_STEP, Scenario
 from scenarios.description import describe_scenario
 
 # Viewer paths: t = 0 (last observed step) then the future at 1 Hz (steps 10, 20, ..., 60).
 PATH_FUTURE_STEPS = np.arange(9, 60, 10)
 PATH_POINTS = 1 + PATH_FUTURE_STEPS.size
+# Traffic paths (recorded and reactive): t = 0 then 2 Hz (steps 5, 10, ..., 60), boxes that exist only.
+TRAFFIC_PATH_STEPS = np.arange(4, 60, 5)
+# A reactive actor deviates from its recorded future when it is this far from it at some step
+# (or has a box at other steps); only deviating actors get `reactive_traffic_paths` rows.
+REACTIVE_PATH_TOLERANCE_M = 0.1
 
 
 class ForecastMetrics(Protocol):
@@ -253,6 +259,82 @@ def recorded_outcome_rows(
             "clearance_cost": _floats(outcomes.clearance_cost),
             "cost": _floats(outcomes.cost),
             "regret": _floats(np.maximum(np.asarray(outcomes.regret, dtype=np.float64), 0.0)),
+        }
+    )
+
+
+def reactive_outcome_rows(
+    scenario: Scenario, candidates: CandidateSet, outcomes: ReactiveOutcomes
+) -> pa.Table:
+    """`reactive_outcomes` rows: the recorded-outcome columns of the reactive arrays, plus the rule."""
+    rows = recorded_outcome_rows(scenario, candidates, outcomes)  # the same (S, H, C) arrays and keys
+    return rows.add_column(
+        rows.schema.get_field_index("clearance_reading") + 1, "rule", _repeat(outcomes.rule, rows.num_rows)
+    )
+
+
+def _traffic_paths(
+    start_xy_m: NDArrayFloat, start_valid: np.ndarray, future_xy_m: NDArrayFloat, valid: np.ndarray
+) -> pa.Array:
+    """(K, 2) starts, (K, 60, 2) futures and their validity -> K float32 point lists of the boxes that exist.
+
+    Points at t = 0 (the last observed step) and 2 Hz to 6 s; a step without a box has no point, so a
+    track that starts late or ends early has fewer points.
+    """
+    xy = np.concatenate([start_xy_m[:, None], future_xy_m[:, TRAFFIC_PATH_STEPS]], axis=1)  # (K, 13, 2)
+    exists = np.concatenate([start_valid[:, None], valid[:, TRAFFIC_PATH_STEPS]], axis=1)  # (K, 13)
+    counts = exists.sum(axis=1).astype(np.int32)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    points = pa.array(np.ascontiguousarray(xy[exists], dtype=np.float32).ravel(), type=pa.float32())
+    return pa.ListArray.from_arrays(pa.array(2 * offsets, type=pa.int32()), points)
+
+
+def recorded_traffic_path_rows(scenario: Scenario) -> pa.Table:
+    """`recorded_traffic_paths` rows: every traffic actor's recorded future, t = 0..6 s at 2 Hz."""
+    n = scenario.n_traffic
+    xy = _traffic_paths(
+        scenario.history_xy_m[1:, CURRENT_STEP],
+        scenario.history_valid[1:, CURRENT_STEP],
+        scenario.future_xy_m[1:],
+        scenario.future_valid[1:],
+    )
+    return pa.table(
+        {
+            "scenario_id": _repeat(scenario.scenario_id, n),
+            "track_id": _strings(scenario.track_ids[1:]),
+            "xy_m": xy,
+        }
+    )
+
+
+def deviating_actors(scenario: Scenario, traffic: ReactiveTraffic) -> np.ndarray:
+    """(C, A) whether each candidate's reactive actor leaves its recorded future (the viewer's rows)."""
+    recorded_valid = np.asarray(scenario.future_valid[1:], dtype=bool)[None]  # (1, A, F)
+    valid = np.asarray(traffic.valid, dtype=bool)
+    both = valid & recorded_valid
+    gap = np.linalg.norm(np.asarray(traffic.xy_m) - np.asarray(scenario.future_xy_m[1:])[None], axis=-1)
+    far = np.where(both, gap, 0.0).max(axis=-1, initial=0.0) > REACTIVE_PATH_TOLERANCE_M
+    deviating: np.ndarray = far | (valid != recorded_valid).any(axis=-1)
+    return deviating
+
+
+def reactive_traffic_path_rows(
+    scenario: Scenario, candidates: CandidateSet, traffic: ReactiveTraffic
+) -> pa.Table:
+    """`reactive_traffic_paths` rows: each candidate's deviating reactive actors, t = 0..6 s at 2 Hz."""
+    c, a = np.nonzero(deviating_actors(scenario, traffic))
+    xy = _traffic_paths(
+        scenario.history_xy_m[1:, CURRENT_STEP][a],
+        scenario.history_valid[1:, CURRENT_STEP][a],
+        np.asarray(traffic.xy_m)[c, a],
+        np.asarray(traffic.valid)[c, a],
+    )
+    return pa.table(
+        {
+            "scenario_id": _repeat(scenario.scenario_id, c.size),
+            "candidate_id": _strings(np.asarray(candidates.candidate_ids, dtype=object)[c]),
+            "track_id": _strings(np.asarray(scenario.track_ids[1:], dtype=object)[a]),
+            "xy_m": xy,
         }
     )
 

@@ -45,7 +45,7 @@ from ingest.evaluate import (
 )
 from ingest.executors import Executor, LocalExecutor
 from ingest.external_forecasts import load_external_forecasts
-from ingest.forecast_sources import ForecastFiles, ForecastSource, TrainedModels
+from ingest.forecast_sources import ForecastFiles, ForecastSource, TrainedModels, forecaster_row
 from ingest.input_digests import (
     InputChangedError,
     RunInputs,
@@ -106,7 +106,9 @@ def _units(ids: Sequence[str], digests: dict[str, str], result: ShardResult) -> 
 
 
 def _scenario_task(data: StudyData, sid: str, role: SplitRole, joint=None, marginal=None) -> ScenarioTask:
-    return ScenarioTask(data.scenarios[sid], role, data.strata[sid], data.source_paths[sid], joint, marginal)
+    return ScenarioTask(
+        data.scenarios[sid], role, data.strata[sid], data.source_paths[sid], joint, marginal, data.root
+    )
 
 
 def _planned(data: StudyData) -> list[tuple[str, SplitRole]]:
@@ -290,6 +292,8 @@ def _evaluate_source(
             write_run_row(con, forecaster.run_row(threshold, _config_json(config)))
             data_source = config.source_of(Path(data.root))  # 'av2', 'synthetic' or 'external'
             write_dimension(con, "run_data_sources", run_data_source_row(run_id, data_source))
+            forecasters = forecaster_row(source, config, data_source, Path(data.root))
+            write_dimension(con, "run_forecasters", forecasters)
             control = source.control_row()
             if control is not None:
                 write_dimension(con, "run_controls", control)
@@ -317,11 +321,12 @@ def _evaluate_source(
         zip(chunks, results, strict=True), total=len(args), desc=run_id, unit="shard", leave=False
     ):
         units = _units(chunk, digests, result)
+        own_facts = forecaster.facts([u.scenario_id for u in units if not u.failed])
         write_unit(
             con,
             run_id,
             units,
-            result.tables,
+            {**result.tables, **own_facts},
             label=_label(f"facts:{run_id}", chunk),
             shard_id=_shard_id(units),
         )

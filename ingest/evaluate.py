@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import traceback
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import pyarrow as pa
 
@@ -19,10 +20,13 @@ from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
 from planner.evaluate import score_and_decide
 from planner.outcomes import score_recorded_outcomes_by_reading
+from planner.reactive_outcomes import score_reactive_outcomes_by_reading
 from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting
 from planner.support import candidate_min_distance_m, scenario_support_statistic
 from records.choices import SplitRole
+from records.decisions import CandidateSet
 from records.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForecast
+from records.reactive import ReactiveTraffic
 from records.scenario import Scenario
 
 
@@ -36,6 +40,7 @@ class ScenarioTask:
     source_path: str
     joint: JointForecast | None = None
     marginal: MarginalForecast | None = None
+    data_root: str = ""  # the study data's root: a synthetic world's root picks its own reactive rule
 
 
 @dataclass(frozen=True)
@@ -50,16 +55,48 @@ def _concat(parts: dict[str, list[pa.Table]]) -> dict[str, pa.Table]:
     return {name: pa.concat_tables(tables) for name, tables in parts.items() if tables}
 
 
+ReactiveRollout = Callable[[Scenario, CandidateSet], ReactiveTraffic]
+
+
+def reactive_rollout(data_root: str, config: PlannerConfig) -> ReactiveRollout:
+    """The reactive rule of the study data at `data_root` (`records.choices.ReactiveRule`).
+
+    A synthetic world's root continues the world's own simulation (`scenarios.synth.rollout`);
+    anything else (real AV2 data, a test's scenes) gets IDM log replay (`planner.log_replay`, with
+    the planner config's box sizes).
+    """
+    from scenarios.synth.rollout import SyntheticRollouts, is_synthetic_world
+
+    if data_root and is_synthetic_world(Path(data_root)):
+        rollouts = SyntheticRollouts(Path(data_root))
+        return lambda sc, cands: rollouts.reactive_traffic(sc, cands.xy_m, cands.heading_rad)
+    from planner.log_replay import idm_log_replay
+
+    return lambda sc, cands: idm_log_replay(sc, cands.xy_m, cands.heading_rad, config=config)
+
+
 def scenario_dimension_shard(tasks: Sequence[ScenarioTask], config: PlannerConfig) -> ShardResult:
-    """Run-independent records: scenarios, routes, candidates, recorded outcomes and geometry."""
+    """Run-independent records: scenarios, routes, candidates, recorded and reactive outcomes, geometry."""
     parts: dict[str, list[pa.Table]] = defaultdict(list)
     failures = []
+    rollouts: dict[str, ReactiveRollout] = {}
     for task in tasks:
         sc = task.scenario
         try:
             candidates = generate_candidates(sc, config)
             readings = score_recorded_outcomes_by_reading(  # every clearance reading is stored
                 sc, candidates, config, footprint_scales=FOOTPRINT_SCALES, horizons_s=OUTCOME_HORIZONS_S
+            )
+            if task.data_root not in rollouts:
+                rollouts[task.data_root] = reactive_rollout(task.data_root, config)
+            traffic = rollouts[task.data_root](sc, candidates)
+            reactive = score_reactive_outcomes_by_reading(
+                sc,
+                candidates,
+                traffic,
+                config,
+                footprint_scales=FOOTPRINT_SCALES,
+                horizons_s=OUTCOME_HORIZONS_S,
             )
             own = {
                 "scenarios": arrow_records.scenario_rows(sc, task.split_role, task.stratum, task.source_path),
@@ -68,8 +105,13 @@ def scenario_dimension_shard(tasks: Sequence[ScenarioTask], config: PlannerConfi
                 "recorded_outcomes": pa.concat_tables(
                     [arrow_records.recorded_outcome_rows(sc, candidates, o) for o in readings]
                 ),
+                "reactive_outcomes": pa.concat_tables(
+                    [arrow_records.reactive_outcome_rows(sc, candidates, o) for o in reactive]
+                ),
                 "map_geometry": arrow_records.map_geometry_rows(sc),
                 "candidate_paths": arrow_records.candidate_path_rows(sc, candidates),
+                "recorded_traffic_paths": arrow_records.recorded_traffic_path_rows(sc),
+                "reactive_traffic_paths": arrow_records.reactive_traffic_path_rows(sc, candidates, traffic),
             }
         except Exception as exc:  # recorded in `failures`, the run goes on
             failures.append((sc.scenario_id, "scenario", _reason(exc)))

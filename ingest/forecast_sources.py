@@ -4,7 +4,9 @@ The evaluation driver (`ingest.driver.evaluate_sources`) runs one algorithm for 
 differs between an own run and an external one sits here: how the forecasts of a list of scenarios
 are made, what the run's `runs` row records, and whether the run states its control's fixed pair in
 `run_controls` (a run without a row keeps mode 0), and which inputs its records depend on (digested
-by `ingest.input_digests`, so a rerun can see that a checkpoint or a forecast file changed).
+by `ingest.input_digests`, so a rerun can see that a checkpoint or a forecast file changed), what kind of
+forecaster it is (`run_forecasters`), and which fact tables the forecaster itself brings to a
+scenario's fact unit besides the planner's (`FORECASTER_FACTS`; the oracle's dependence statistics).
 """
 
 from __future__ import annotations
@@ -21,8 +23,14 @@ from ingest.config import StudyConfig, parse_run_id
 from ingest.external_forecasts import ExternalForecasts
 from ingest.input_digests import Input, file_digest
 from models.inference import Predictor, load_predictor, predict_joint, predict_marginal
+from records.choices import DataSource, ForecasterKind
 from records.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForecast
 from records.scenario import Scenario
+from scenarios.errors import ScenarioError
+from scenarios.synth.rollout import is_synthetic_world, read_manifest
+
+# Run facts a forecaster brings to its scenarios' fact units (not made by the planner's worker).
+FORECASTER_FACTS = ("oracle_dependence",)
 
 
 class Forecaster(Protocol):
@@ -40,6 +48,10 @@ class Forecaster(Protocol):
         """The run's one `runs` row."""
         ...
 
+    def facts(self, scenario_ids: Sequence[str]) -> dict[str, pa.Table]:
+        """Rows of `FORECASTER_FACTS` for scenarios already forecast (empty for most forecasters)."""
+        ...
+
 
 class ForecastSource(Protocol):
     """One run to evaluate: its id, its control's fixed pair, and how to get its forecasts."""
@@ -52,6 +64,11 @@ class ForecastSource(Protocol):
     @property
     def fixed_mode(self) -> int | None:
         """The control arm's fixed pair (None: all six modes re-paired)."""
+        ...
+
+    @property
+    def forecaster_kind(self) -> ForecasterKind:
+        """What makes the forecasts (`run_forecasters.forecaster_kind`)."""
         ...
 
     def control_row(self) -> pa.Table | None:
@@ -76,6 +93,11 @@ class TrainedModels:
 
     def __post_init__(self) -> None:
         parse_run_id(self.run_id)  # a malformed id fails before anything is written
+
+    @property
+    def forecaster_kind(self) -> ForecasterKind:
+        """This package's trained models."""
+        return "learned"
 
     @property
     def fixed_mode(self) -> int:
@@ -136,6 +158,10 @@ class LoadedModels:
         """Marginal forecasts of `scenarios`, batched."""
         return predict_marginal(self.marginal_model, scenarios, batch_size=self.batch_size)
 
+    def facts(self, scenario_ids: Sequence[str]) -> dict[str, pa.Table]:
+        """None: trained runs have only the planner's facts."""
+        return {}
+
     def run_row(self, support_threshold_m: float, config_json: str) -> pa.Table:
         """`runs` row: training size and seed from the run id, checkpoints and parameter counts."""
         size, seed = parse_run_id(self.run_id)
@@ -168,6 +194,11 @@ class ForecastFiles:
     fixed_mode: int | None
     train_size: int
     seed: int
+
+    @property
+    def forecaster_kind(self) -> ForecasterKind:
+        """Files of another forecaster."""
+        return "external"
 
     def control_row(self) -> pa.Table:
         """`run_controls` row with the run's fixed pair (NULL: every mode re-paired)."""
@@ -210,6 +241,10 @@ class ForecastFiles:
         """The marginal file's forecasts of `scenarios` (or the joint's per-actor marginals)."""
         return [self.forecasts.marginal[sc.scenario_id] for sc in scenarios]
 
+    def facts(self, scenario_ids: Sequence[str]) -> dict[str, pa.Table]:
+        """None: external runs have only the planner's facts."""
+        return {}
+
     def run_row(self, support_threshold_m: float, config_json: str) -> pa.Table:
         """`runs` row: the files stand in for the checkpoints; no parameter counts are known."""
         return arrow_records.run_row(
@@ -224,6 +259,32 @@ class ForecastFiles:
             n_params_marginal=None,
             config_json=config_json,
         )
+
+
+def forecaster_row(
+    source: ForecastSource, config: StudyConfig, data_source: DataSource, data_root: Path
+) -> pa.Table:
+    """The run's `run_forecasters` row: its forecaster kind and its world's coupling.
+
+    The coupling is the one the synthetic world at `data_root` records in its manifest (so a world
+    given with `--av2-root` has it too), else `[data].synth_coupling` for the config's own synthetic
+    world; NULL for AV2 data and folders that are no synthetic world.
+    """
+    coupling: float | None = None
+    if is_synthetic_world(data_root):
+        try:
+            coupling = read_manifest(data_root).coupling
+        except ScenarioError:
+            coupling = None
+    if coupling is None and data_source == "synthetic":
+        coupling = config.data.synth_coupling
+    return pa.table(
+        {
+            "run_id": pa.array([source.run_id], pa.string()),
+            "forecaster_kind": pa.array([source.forecaster_kind], pa.string()),
+            "world_coupling": pa.array([coupling], pa.float64()),
+        }
+    )
 
 
 def _n_params(model: Predictor) -> int:

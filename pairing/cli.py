@@ -158,6 +158,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return _run_study_and_report(load_config(packaged_config("demo"), work_dir=args.work_dir))
 
 
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from pairing.validate import run_validate
+
+    config = load_config(args.config, work_dir=args.work_dir)
+    n_failed = run_validate(config, db_path=Path(args.db) if args.db else None, n_draws=args.draws)
+    return _failures_exit(n_failed)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """All subcommands and their flags."""
     parser = argparse.ArgumentParser(prog="pairing", description=__doc__)
@@ -256,6 +264,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, help="joint forecasts file (.parquet)")
     e.add_argument("--marginal-out", help="also write the marginal forecasts here")
     e.set_defaults(func=_cmd_forecasts_export)
+
+    p = sub.add_parser(
+        "validate", help="coupling sweep: worlds at coupling 0, 0.5, 1 with oracle and learned runs"
+    )
+    p.add_argument("--config", required=True, help="study TOML, e.g. configs/known_truth.toml")
+    p.add_argument("--work-dir", help="override the config's work_dir")
+    p.add_argument("--db", help="combined warehouse (default: <work_dir>/results.duckdb)")
+    p.add_argument("--draws", type=int, default=256, help="oracle continuations per scenario (default 256)")
+    p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser("demo", help="`pairing run` with configs/demo.toml")
     p.add_argument("--work-dir", help="override the demo's work_dir")

@@ -51,8 +51,32 @@ def predicted_traffic_tracks(
 
 def recorded_traffic_tracks(scenario: Scenario, config: PlannerConfig) -> BoxTracks:
     """(A, T) footprint tracks of the recorded futures (zeros where no state is recorded)."""
-    valid = scenario.future_valid[1:]
-    xy = np.where(valid[..., None], scenario.future_xy_m[1:], 0.0)
-    heading = np.where(valid, scenario.future_heading_rad[1:], 0.0)
+    return traffic_tracks(
+        scenario, scenario.future_xy_m[1:], scenario.future_heading_rad[1:], scenario.future_valid[1:], config
+    )
+
+
+def traffic_tracks(
+    scenario: Scenario,
+    xy_m: npt.ArrayLike,
+    heading_rad: npt.ArrayLike,
+    valid: npt.ArrayLike,
+    config: PlannerConfig,
+) -> BoxTracks:
+    """Footprint tracks of traffic futures (..., A, T, 2), actors in Scenario.track_ids[1:] order, flattened.
+
+    Zeros where `valid` is False (no box then); the recorded futures and each candidate's reactive
+    traffic (`records.reactive.ReactiveTraffic`) are packed alike.
+    """
+    mask = np.asarray(valid, dtype=bool)
+    xy = np.where(mask[..., None], np.asarray(xy_m, dtype=np.float64), 0.0)
+    heading = np.where(mask, np.asarray(heading_rad, dtype=np.float64), 0.0)
     length_m, width_m = config.actor_dims_m(scenario.actor_type[1:])
-    return box_tracks(xy, heading, length_m, width_m)
+    lead = xy.shape[:-2]  # (..., A)
+    n_steps = xy.shape[-2]
+    return box_tracks(
+        xy.reshape(-1, n_steps, 2),
+        heading.reshape(-1, n_steps),
+        np.broadcast_to(length_m, lead).reshape(-1),
+        np.broadcast_to(width_m, lead).reshape(-1),
+    )

@@ -16,6 +16,7 @@ credited with clearance where nothing was recorded. The overlap indicator is the
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,7 +47,8 @@ def recorded_clearance_term(
 
     Args:
         closest_m: closest separation to any recorded actor per step (+inf where none is recorded).
-        observed: (T,) whether some recorded actor has a state at the step.
+        observed: (T,) whether some recorded actor has a state at the step, or (C, T) per candidate
+            (the last axis of `closest_m`'s leading ones is C): reactive traffic differs by candidate.
         margin_m: clearance margin of the penalty [max(0, (margin - r) / margin)]^2.
         reading: "all_steps" (mean over all T steps) or "observed_steps" (mean over observed ones).
     """
@@ -55,12 +57,70 @@ def recorded_clearance_term(
         term: NDArrayFloat = penalty.mean(axis=-1)
         return term
     if reading == "observed_steps":
+        if observed.ndim == 2 and observed.shape[0] and (observed == observed[:1]).all():
+            observed = observed[0]  # one pattern shared by every candidate (the usual case)
+        if observed.ndim == 2:  # per candidate: each distinct step pattern as a (T,) mask
+            out = np.zeros(penalty.shape[:-1])
+            patterns, group = np.unique(observed, axis=0, return_inverse=True)
+            for k, pattern in enumerate(patterns):
+                rows = np.flatnonzero(group.reshape(-1) == k)
+                out[..., rows] = recorded_clearance_term(closest_m[..., rows, :], pattern, margin_m, reading)
+            return out
         n_observed = int(np.count_nonzero(observed))
         if n_observed == 0:
             return np.zeros(penalty.shape[:-1])
         observed_term: NDArrayFloat = penalty[..., observed].sum(axis=-1) / n_observed
         return observed_term
     raise ValueError(f"clearance reading must be one of {CLEARANCE_READINGS}, got {reading!r}")
+
+
+def outcome_steps(horizons_s: NDArrayFloat, config: PlannerConfig) -> NDArrayInt:
+    """(H,) steps of each outcome horizon; raises unless every horizon lies in (0, config.horizon_s]."""
+    steps: NDArrayInt = np.rint(horizons_s * SAMPLE_HZ).astype(np.int64)
+    if np.any(steps < 1) or np.any(steps > config.n_steps):
+        raise ValueError(f"outcome horizons must lie in (0, {config.horizon_s}] s, got {tuple(horizons_s)}")
+    return steps
+
+
+class OutcomeTerms(NamedTuple):
+    """The outcome arrays (S, H, C) of one clearance reading."""
+
+    overlap: NDArrayBool
+    clearance_cost: NDArrayFloat
+    cost: NDArrayFloat
+    regret: NDArrayFloat
+
+
+def outcome_terms_by_reading(
+    closest_m: NDArrayFloat,
+    observed: NDArrayBool,
+    candidates: CandidateSet,
+    config: PlannerConfig,
+    steps: NDArrayInt,
+    readings: Sequence[ClearanceReading],
+) -> list[OutcomeTerms]:
+    """Overlap, clearance, cost and regret (S, H, C) per reading from the closest separations (S, C, T).
+
+    `observed` is (T,) or (C, T) (`recorded_clearance_term`). Shared by the recorded and the
+    reactive outcomes, which differ only in the traffic the separations were measured against.
+    """
+    overlap = np.stack([collision_term(closest_m[..., :n]) for n in steps], axis=1) > 0  # (S, H, C)
+    out = []
+    for reading in readings:
+        clearance = np.stack(
+            [
+                recorded_clearance_term(
+                    closest_m[..., :n], observed[..., :n], config.clearance_margin_m, reading
+                )
+                for n in steps
+            ],
+            axis=1,
+        )
+        cost = total_cost(
+            overlap.astype(np.float64), clearance, candidates.progress_cost, candidates.comfort_cost, config
+        )
+        out.append(OutcomeTerms(overlap, clearance, cost, route_regret(cost, candidates.route_index)))
+    return out
 
 
 def score_recorded_outcomes_by_reading(
@@ -74,9 +134,7 @@ def score_recorded_outcomes_by_reading(
     """`score_recorded_outcomes` under each clearance reading, the separations computed once."""
     scales = np.asarray(footprint_scales, dtype=np.float64)
     horizons = np.asarray(horizons_s, dtype=np.float64)
-    steps = np.rint(horizons * SAMPLE_HZ).astype(np.int64)
-    if np.any(steps < 1) or np.any(steps > config.n_steps):
-        raise ValueError(f"outcome horizons must lie in (0, {config.horizon_s}] s, got {tuple(horizons)}")
+    steps = outcome_steps(horizons, config)
     n_cand = len(candidates.candidate_ids)
     valid = scenario.future_valid[1:, : config.n_steps]
     observed: NDArrayBool = np.asarray(valid.any(axis=0), dtype=bool).reshape(config.n_steps)
@@ -90,31 +148,19 @@ def score_recorded_outcomes_by_reading(
         closest = closest_separation_m(sep, valid)  # (S, C, T)
     else:
         closest = np.full((len(scales), n_cand, config.n_steps), np.inf)
-    overlap = np.stack([collision_term(closest[..., :n]) for n in steps], axis=1) > 0  # (S, H, C)
-    out = []
-    for reading in readings:
-        clearance = np.stack(
-            [
-                recorded_clearance_term(closest[..., :n], observed[:n], config.clearance_margin_m, reading)
-                for n in steps
-            ],
-            axis=1,
+    terms = outcome_terms_by_reading(closest, observed, candidates, config, steps, readings)
+    return tuple(
+        RecordedOutcomes(
+            footprint_scales=scales,
+            horizons_s=horizons,
+            overlap=t.overlap,
+            clearance_cost=t.clearance_cost,
+            cost=t.cost,
+            regret=t.regret,
+            clearance_reading=reading,
         )
-        cost = total_cost(
-            overlap.astype(np.float64), clearance, candidates.progress_cost, candidates.comfort_cost, config
-        )
-        out.append(
-            RecordedOutcomes(
-                footprint_scales=scales,
-                horizons_s=horizons,
-                overlap=overlap,
-                clearance_cost=clearance,
-                cost=cost,
-                regret=route_regret(cost, candidates.route_index),
-                clearance_reading=reading,
-            )
-        )
-    return tuple(out)
+        for reading, t in zip(readings, terms, strict=True)
+    )
 
 
 def score_recorded_outcomes(

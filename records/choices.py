@@ -76,6 +76,7 @@ def parse_choice(value: str, choices: tuple[_Choice, ...], name: str) -> _Choice
             return choice
     raise ValueError(f"{name} must be one of {choices}, got {value!r}")
 
+
 OutcomeKind = Literal["recorded", "reactive"]
 """How a candidate's outcome was scored: against the one recorded future, or against traffic rolled
 out to answer that candidate (`records.reactive.ReactiveTraffic`)."""
@@ -86,3 +87,9 @@ t = 49 with the AV held to the candidate, or IDM log replay of a real scenario's
 
 OUTCOME_KINDS: tuple[OutcomeKind, ...] = get_args(OutcomeKind)
 REACTIVE_RULES: tuple[ReactiveRule, ...] = get_args(ReactiveRule)
+
+ForecasterKind = Literal["learned", "oracle", "external"]
+"""What made a run's forecasts: this package's trained models, the synthetic world's own simulator
+continued from t = 49 (`ingest.oracle_forecasts`), or files of another forecaster."""
+
+FORECASTER_KINDS: tuple[ForecasterKind, ...] = get_args(ForecasterKind)

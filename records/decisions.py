@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from records.arrays import NDArrayBool, NDArrayFloat, NDArrayInt
-from records.choices import ClearanceReading
+from records.choices import ClearanceReading, ReactiveRule
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,24 @@ class RecordedOutcomes:
     clearance_cost: NDArrayFloat  # (S, H, C) unweighted clearance term
     cost: NDArrayFloat  # (S, H, C) 100 overlap + 10 clearance + progress + comfort (full plan)
     regret: NDArrayFloat  # (S, H, C) cost minus the lowest cost on the candidate's route
+    clearance_reading: ClearanceReading  # over which steps the clearance term averages
+
+
+@dataclass(frozen=True)
+class ReactiveOutcomes:
+    """Each candidate against its own reactive traffic (`records.reactive.ReactiveTraffic`).
+
+    The terms of `RecordedOutcomes` under traffic rolled out to answer that candidate: only boxes
+    that exist at a step (`ReactiveTraffic.valid`) can overlap or count for clearance.
+    """
+
+    rule: ReactiveRule  # which rules drove the traffic
+    footprint_scales: NDArrayFloat  # (S,)
+    horizons_s: NDArrayFloat  # (H,)
+    overlap: NDArrayBool  # (S, H, C) footprint overlaps the candidate's reactive traffic within the horizon
+    clearance_cost: NDArrayFloat  # (S, H, C) unweighted clearance term
+    cost: NDArrayFloat  # (S, H, C) weighted overlap + clearance + progress + comfort (full plan)
+    regret: NDArrayFloat  # (S, H, C) reactive cost minus the lowest reactive cost on the route
     clearance_reading: ClearanceReading  # over which steps the clearance term averages
 
 

@@ -43,6 +43,8 @@ class Role(StrEnum):
 # digests of migration 006 (`writers.write_unit`, `writers.write_input_digests`). Their columns look
 # like facts or dimensions, so they are named here.
 # `variance_components` (migration 007) is the analysis's, written beside `intervals` (`analysis.store`).
+# `mart_definitions` (migration 010) records what each materialized mart was built from (`warehouse.marts`);
+# the `mart_<view>` tables themselves are made from their views at run time, so they are not listed here.
 OPERATIONS = (
     "ingest_shards",
     "failures",
@@ -50,6 +52,8 @@ OPERATIONS = (
     "ingest_units",
     "input_digests",
     "variance_components",
+    "mart_definitions",
+    "interval_calibration",
 )
 
 
@@ -152,7 +156,9 @@ DIMENSIONS = tuple(name for name, table in TABLES.items() if table.role in _DIME
 # Run facts without an index: `warehouse.writers` enforces their keys and references.
 UNINDEXED_FACTS = tuple(name for name in RUN_FACTS if not TABLES[name].indexed)
 # Written by the analysis from every run's facts (so stale once a run's facts are replaced).
-ANALYSIS_OUTPUTS = tuple(name for name in ("intervals", "variance_components") if name in TABLES)
+ANALYSIS_OUTPUTS = tuple(
+    name for name in ("intervals", "variance_components", "interval_calibration") if name in TABLES
+)
 # Every table holding rows of one run (a `run_id` column), referencing tables first: the order in
 # which a run's records are deleted (`writers.delete_run`).
 RUN_SCOPED = tuple(

@@ -19,6 +19,7 @@ from pathlib import Path
 import duckdb
 
 from warehouse.errors import MissingWarehouseError, WarehouseError
+from warehouse.marts import ensure_marts
 from warehouse.migrations import SCHEMA_VERSION, current_version, migrate, migration_files
 
 IN_MEMORY = ":memory:"
@@ -172,7 +173,8 @@ def check_warehouse(path: Path | str) -> int:
 def connect(path: Path | str, read_only: bool = False) -> duckdb.DuckDBPyConnection:
     """Connection to the warehouse at `path` (':memory:' for a throwaway one).
 
-    Writable: the file is created if needed and migrated to `SCHEMA_VERSION`. Read-only: the file
+    Writable: the file is created if needed, migrated to `SCHEMA_VERSION` and its stale marts rebuilt
+    from their views (`warehouse.marts.ensure_marts`). Read-only: the file
     must exist and already be at `SCHEMA_VERSION` (open it writable once to migrate). Either way a
     file that `check_warehouse` refuses raises `WarehouseError` before anything is written.
     """
@@ -201,6 +203,7 @@ def connect(path: Path | str, read_only: bool = False) -> duckdb.DuckDBPyConnect
         con = duckdb.connect(target, config=_CONFIG)
         con.execute("set enable_progress_bar = false")
         migrate(con)
+        ensure_marts(con)
         return con
     check_warehouse(target)
     Path(target).parent.mkdir(parents=True, exist_ok=True)
@@ -208,6 +211,7 @@ def connect(path: Path | str, read_only: bool = False) -> duckdb.DuckDBPyConnect
     try:
         check_schema(con, target)  # again: another process may have changed it since the probe
         migrate(con)
+        ensure_marts(con)  # a changed view, or a warehouse from before the marts: rebuilt once
     except BaseException:
         con.close()
         raise

@@ -27,6 +27,7 @@ from warehouse.catalogue import ANALYSIS_OUTPUTS, DIMENSIONS, RUN_FACTS, RUN_SCO
 from warehouse.catalogue import UNINDEXED_FACTS as _UNINDEXED_NAMES
 from warehouse.commit_hook import after_commit, before_commit
 from warehouse.errors import WarehouseError
+from warehouse.marts import delete_marts, fill_marts, mart_dependencies, refresh_runs
 
 PROBABILITY_SUM_TOLERANCE = 1e-6
 
@@ -285,6 +286,15 @@ def _insert_tables(con: duckdb.DuckDBPyConnection, tables: Mapping[str, pa.Table
             raise WarehouseError(f"table {current}: {error}") from error
 
 
+def _fill_unit_marts(con: duckdb.DuckDBPyConnection, run_id: str, tables: Mapping[str, pa.Table]) -> None:
+    """The marts' rows of the scenario-runs whose facts these tables bring (same transaction)."""
+    if run_id == SCENARIO_SCOPE:
+        return
+    facts = {name: data for name, data in tables.items() if name in RUN_FACTS}
+    if facts:
+        fill_marts(con, run_id, sorted(_table_scenarios(facts)))
+
+
 def write_shard(
     con: duckdb.DuckDBPyConnection,
     run_id: str,
@@ -312,6 +322,7 @@ def write_shard(
                 _insert_shard_row(con, run_id, shard_id, count)
             except duckdb.Error as error:
                 raise WarehouseError(f"table ingest_shards: {error}") from error
+            _fill_unit_marts(con, run_id, tables)
     except WarehouseError as error:
         raise WarehouseError(f"{what}: {error}") from error
     return True
@@ -432,6 +443,7 @@ def write_unit(
             if shard_id is not None:
                 n_done = len(units) - sum(u.failed for u in units)
                 _insert_shard_row(con, run_id, shard_id, n_done)
+            _fill_unit_marts(con, run_id, tables)
     except WarehouseError as error:
         raise WarehouseError(f"{what}: {error}") from error
 
@@ -473,7 +485,8 @@ def delete_run(con: duckdb.DuckDBPyConnection, run_id: str) -> dict[str, int]:
     digests it marks a run to evaluate afresh, and the run's next evaluation overwrites it
     (`write_run_row`) with its new threshold. The scenario-level rows stay (other runs share them).
     The analysis outputs (`catalogue.ANALYSIS_OUTPUTS`) are cleared whole: they are derived from
-    every run's facts and are written again by the next analysis.
+    every run's facts and are written again by the next analysis. The run's mart rows
+    (`warehouse.marts`) go with its facts.
     """
     if run_id == SCENARIO_SCOPE:
         raise WarehouseError("'*' is the scope of scenario units, not a run")
@@ -486,6 +499,7 @@ def delete_run(con: duckdb.DuckDBPyConnection, run_id: str) -> dict[str, int]:
             deleted[table] = int(rows[0][0]) if rows else 0
         rows = con.execute("delete from input_digests where scope = ?", [run_id]).fetchall()
         deleted["input_digests"] = int(rows[0][0]) if rows else 0
+        deleted.update(delete_marts(con, run_id))
         for table in ANALYSIS_OUTPUTS:
             rows = con.execute(f"delete from {table}").fetchall()
             deleted[table] = int(rows[0][0]) if rows else 0
@@ -511,6 +525,7 @@ def write_run_row(con: duckdb.DuckDBPyConnection, row: pa.Table) -> None:
             con.unregister(_INPUT_VIEW)
         except duckdb.Error as error:
             raise WarehouseError(f"table runs: {error}") from error
+        _refresh_after_dimension(con, "runs", row)
 
 
 def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> int:
@@ -531,7 +546,31 @@ def write_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) 
             _insert(con, table, data, only_new_keys=True)
         except duckdb.Error as error:
             raise WarehouseError(f"table {table}: {error}") from error
-    return int(con.execute(f"select count(*) from {table}").fetchall()[0][0] - before)
+        inserted = int(con.execute(f"select count(*) from {table}").fetchall()[0][0] - before)
+        if inserted:
+            _refresh_after_dimension(con, table, data)
+    return inserted
+
+
+def _refresh_after_dimension(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> None:
+    """Recompute stored mart rows that a dimension written after its facts changes (same transaction).
+
+    The driver writes dimensions before the facts that join them, so this finds no rows to redo;
+    a run's row or control written later redoes that run's marts, a study or scenario dimension
+    every run's.
+    """
+    if table not in mart_dependencies():
+        return
+    runs = None
+    if "run_id" in data.column_names:
+        runs = sorted(set(data.column("run_id").to_pylist()))
+    stored = con.execute(
+        "select count(*) from mode_probs"
+        + (" where run_id in (select unnest(?::varchar[]))" if runs else ""),
+        [runs] if runs else [],
+    ).fetchall()[0][0]
+    if stored:
+        refresh_runs(con, runs)
 
 
 def _insert_failure(

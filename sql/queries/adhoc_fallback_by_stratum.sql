@@ -1,7 +1,7 @@
 -- Fallback rate by stratum (the support rule is setting-independent, so the base setting suffices).
 with routes as (
     select c.*
-    from route_contrasts as c
+    from mart_route_contrasts as c
     join settings as s using (setting_id)
     where s.is_base
 ),

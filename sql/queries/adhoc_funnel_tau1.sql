@@ -3,7 +3,7 @@
 -- selection change.
 with routes as (
     select c.*
-    from route_contrasts as c
+    from mart_route_contrasts as c
     join settings as s using (setting_id)
     where s.is_base
 ),

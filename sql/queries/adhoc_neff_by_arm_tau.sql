@@ -3,7 +3,7 @@
 -- scenarios within runs, then runs.
 with runs_at_product_control as (
     select r.*
-    from run_concentration as r
+    from mart_run_concentration as r
     join settings as s using (setting_id)
     where s.in_tau_sweep or s.in_matching
 ),

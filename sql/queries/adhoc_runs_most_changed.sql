@@ -1,7 +1,7 @@
 -- The runs where the control selects differently most often at the reported settings.
 with reported as (
     select e.*
-    from run_effects as e
+    from mart_run_effects as e
     join settings as s using (setting_id)
     where s.reported
 ),

@@ -1,7 +1,7 @@
 -- Offline selection-change rate over the lambda x tau grid, route-weighted and pooled over runs.
 with grid as (
     select e.*
-    from run_effects as e
+    from mart_run_effects as e
     join settings as s using (setting_id)
     where s.in_grid
 ),

@@ -21,7 +21,7 @@ with final as (
         n_fallback as n_fallback_routes,
         n_overlap_avoided,
         n_overlap_caused
-    from scenario_effects
+    from mart_scenario_effects
 )
 select * from final
 order by setting_id, run_id, scenario_id

@@ -6,7 +6,7 @@
 -- the clearance sensitivity of the sensitivities table (`analysis.clearance`).
 with base as (
     select rc.*
-    from route_contrasts as rc
+    from mart_route_contrasts as rc
     join settings as s using (setting_id)
     where s.is_base
 ),

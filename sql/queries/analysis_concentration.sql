@@ -9,5 +9,5 @@ select
     neff_control,
     kl_joint_control as kl,
     tv_joint_control as tv
-from scenario_concentration
+from mart_scenario_concentration
 order by setting_id, run_id, scenario_id

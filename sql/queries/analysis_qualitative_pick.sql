@@ -10,7 +10,7 @@ with changed as (
         regret_joint,
         regret_control,
         abs(regret_control - regret_joint) as abs_regret_diff
-    from route_contrasts
+    from mart_route_contrasts
     where setting_id = $setting_id and selection_changed and not fallback
 ),
 final as (

@@ -3,7 +3,7 @@
 -- selection.
 with reported as (
     select c.*
-    from route_contrasts as c
+    from mart_route_contrasts as c
     join settings as s using (setting_id)
     where s.reported
 ),

@@ -3,7 +3,7 @@
 -- scenario-runs without effects rows come last, ties broken by ids.
 with effects as (
     select e.run_id, e.scenario_id, abs(e.regret_diff) as abs_regret_diff
-    from scenario_effects e
+    from mart_scenario_effects e
     join settings s using (setting_id)
     where s.is_base
 ),

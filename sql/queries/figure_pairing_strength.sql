@@ -6,7 +6,7 @@ with reported_taus as (
 ),
 sweep as (
     select c.*
-    from route_contrasts c
+    from mart_route_contrasts c
     join settings s using (setting_id)
     where s.in_grid and c.tau_m in (select tau_m from reported_taus)
 ),

@@ -3,7 +3,7 @@
 -- (figure_run_forest_intervals).
 with final as (
     select e.run_id, e.train_size, e.seed, e.setting_id, s.tau_m, e.n_scenarios, e.regret_diff
-    from run_effects e
+    from mart_run_effects e
     join settings s using (setting_id)
     where s.reported
 )

@@ -4,7 +4,7 @@
 -- (paper, III-B). `on_grid` is the setting's in_tau_sweep flag (for the axis labels).
 with per_run as (
     select r.run_id, r.train_size, r.tau_m, s.in_tau_sweep as on_grid, r.neff_joint, r.neff_control
-    from run_concentration as r
+    from mart_run_concentration as r
     join settings as s using (setting_id)
     where s.in_tau_sweep or s.in_matching
 ),

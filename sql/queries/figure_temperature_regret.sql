@@ -4,7 +4,7 @@
 -- setting's flags (in_tau_sweep, reported) for the axis labels.
 with sweep as (
     select e.*, s.in_tau_sweep as on_grid, s.reported
-    from run_effects e
+    from mart_run_effects e
     join settings s using (setting_id)
     where s.in_tau_sweep or s.in_matching
 ),

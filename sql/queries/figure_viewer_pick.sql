@@ -1,10 +1,11 @@
 -- Decision changes for the scenario viewer: routes whose offline selection differs between the arms
 -- at the base setting (`settings.is_base`), largest absolute regret difference first, ties broken by
--- ids; $limit rows.
+-- ids; $limit rows. The reactive regrets (NULL without reactive outcomes) go in the viewer's subtitle.
 with changes as (
     select c.run_id, c.train_size, c.seed, c.scenario_id, c.route_id, c.setting_id,
-           c.regret_joint, c.regret_control, c.regret_control - c.regret_joint as regret_diff
-    from route_contrasts c
+           c.regret_joint, c.regret_control, c.regret_control - c.regret_joint as regret_diff,
+           c.reactive_regret_joint, c.reactive_regret_control
+    from mart_route_contrasts c
     join settings s using (setting_id)
     where c.selection_changed and s.is_base
 ),

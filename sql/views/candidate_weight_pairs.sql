@@ -7,7 +7,8 @@
 -- The fixed pair (mode 0 above) is the run's `run_controls.fixed_mode`: mode 0 when the run has no
 -- row; NULL means no fixed pair, so every mode is re-paired (L = 1, normalizer A).
 -- The per-candidate minimum distance is subtracted inside exp (it cancels in every ratio) so that
--- small tau cannot underflow every kernel to zero.
+-- small tau cannot underflow every kernel to zero. Sums run in mode order (`sum(... order by mode)`)
+-- so a stored mart is bit-identical however the facts were sharded.
 with distances as (
     select
         run_id, scenario_id, candidate_id, mode, distance_m,
@@ -30,9 +31,9 @@ kernels as (
 totals as (
     select
         run_id, scenario_id, candidate_id, setting_id,
-        sum(case when is_fixed then pk else 0 end) as fixed_pk,
-        sum(case when not is_fixed then pk else 0 end) as learned_pk,
-        sum(case when not is_fixed then p else 0 end) as learned_p
+        sum(case when is_fixed then pk else 0 end order by mode) as fixed_pk,
+        sum(case when not is_fixed then pk else 0 end order by mode) as learned_pk,
+        sum(case when not is_fixed then p else 0 end order by mode) as learned_p
     from kernels
     group by all
 ),

@@ -3,10 +3,10 @@ with final as (
     select
         run_id, train_size, seed, setting_id, tau_m, coupling_lambda, kind,
         count(*) as n_scenarios,
-        avg(neff_joint) as neff_joint,
-        avg(neff_control) as neff_control,
-        avg(kl_joint_control) as kl_joint_control,
-        avg(tv_joint_control) as tv_joint_control
+        avg(neff_joint order by scenario_id) as neff_joint,
+        avg(neff_control order by scenario_id) as neff_control,
+        avg(kl_joint_control order by scenario_id) as kl_joint_control,
+        avg(tv_joint_control order by scenario_id) as tv_joint_control
     from scenario_concentration
     group by all
 )

@@ -13,6 +13,7 @@ from analysis.data import connect_read_only, load_concentration_cells, load_stud
 from analysis.matching import select_matching_taus
 from analysis.tables import build_all_tables
 from tests.oracles.effects import route_effects
+from warehouse.marts import refresh_runs
 
 
 @pytest.fixture(scope="module")
@@ -83,6 +84,7 @@ def test_matching_selection_ignores_recorded_outcomes(tiny_warehouse, tmp_path):
     con.execute(
         "update recorded_outcomes set regret = regret * 3 + 1, cost = cost + 5, overlap = not overlap"
     )
+    refresh_runs(con)  # facts changed outside warehouse.writers: the marts re-derived from them
     con.close()
     selections = []
     for path in (tiny_warehouse, copy):

@@ -25,5 +25,20 @@ def intervals_db(warehouse_db: Path, tmp_path_factory: pytest.TempPathFactory) -
     """The same warehouse after `analysis.tables` wrote its fixed-run, crossed and seed-t intervals."""
     path = tmp_path_factory.mktemp("intervals") / "warehouse.duckdb"
     shutil.copy(warehouse_db, path)
+    _mark_worlds(path)
     write_analysis_intervals(path, replicates=100)
     return path
+
+
+def _mark_worlds(path: Path) -> None:
+    """Known-truth kinds for the known-truth figure: the 1k runs learned at coupling 0, the 5k at 1."""
+    from warehouse.connection import connect
+
+    con = connect(path)
+    try:
+        con.execute(
+            "insert into run_forecasters select run_id, 'learned', "
+            "case when train_size = 1000 then 0.0 else 1.0 end from runs"
+        )
+    finally:
+        con.close()

@@ -1,6 +1,6 @@
 """report.html in a real browser: headless Chromium (Debian's `chromium`) driven by playwright.
 
-The report is built from the small test warehouse (figures from `warehouse_db`, the study
+The report is built from the small test warehouse (figures from `intervals_db`, the study
 description table from `analysis.description`) and opened from disk with every network request
 refused, as on a machine without a network. Checks: every chart was drawn by the inlined Vega bundle
 (vega-embed replaced the static SVG) with as many data marks as the static SVG that vl-convert drew
@@ -79,15 +79,18 @@ def static_data_marks(svg_text: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def report(warehouse_db: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The report of the test warehouse; its one table is the study description (no bootstrap needed)."""
+def report(intervals_db: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The report of the test warehouse with its intervals, so every figure (known truth too) is drawn.
+
+    Its one table is the study description.
+    """
     tables = tmp_path_factory.mktemp("browser_tables")
-    con = connect_read_only(warehouse_db)
+    con = connect_read_only(intervals_db)
     try:
         study_description_table(con).write_csv(tables / "study_description.csv")
     finally:
         con.close()
-    return build_report(warehouse_db, tmp_path_factory.mktemp("browser_report"), tables_dir=tables, n_views=1)
+    return build_report(intervals_db, tmp_path_factory.mktemp("browser_report"), tables_dir=tables, n_views=1)
 
 
 @pytest.fixture(scope="module")

@@ -76,6 +76,13 @@ class RecordingSource:
     def run_row(self, support_threshold_m: float, config_json: str) -> pa.Table:
         return self.inner.run_row(support_threshold_m, config_json)
 
+    @property
+    def forecaster_kind(self) -> str:
+        return self.inner.forecaster_kind
+
+    def facts(self, scenario_ids: Sequence[str]) -> dict[str, pa.Table]:
+        return self.inner.facts(scenario_ids)
+
 
 def tiny_config_text() -> str:
     text = packaged_config("demo").read_text()
@@ -152,7 +159,14 @@ def _lose_units(db: Path, run: str, ids: Sequence[str]) -> None:
     """What a kill before these fact units' commits leaves: none of their rows, no unit rows."""
     con = duckdb.connect(str(db))
     try:
-        for table in (*RUN_FACTS, "failures", "ingest_units"):
+        marts = [  # the scenario-level marts, filled in the units' transactions (warehouse.marts)
+            r[0]
+            for r in con.execute(
+                "select table_name from duckdb_columns() where starts_with(table_name, 'mart_') "
+                "and column_name = 'scenario_id'"
+            ).fetchall()
+        ]
+        for table in (*RUN_FACTS, *marts, "failures", "ingest_units"):
             con.execute(
                 f"delete from {table} where run_id = ? and list_contains(?, scenario_id)", [run, list(ids)]
             ).fetchall()

@@ -11,6 +11,7 @@ import pytest
 
 from ingest import arrow_records
 from ingest.evaluate import ScenarioTask, run_fact_shard, scenario_dimension_shard
+from ingest.forecast_sources import FORECASTER_FACTS
 from ingest.study_design import write_study_design
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
@@ -85,7 +86,7 @@ def real_warehouse(real_scenario: Scenario):
     con = connect(":memory:")
     write_study_design(con, settings, config)
     assert set(dims.tables) == set(SCENARIO_DIMENSIONS)  # the worker makes every table the driver writes
-    assert set(facts.tables) == set(RUN_FACTS)
+    assert set(facts.tables) == set(RUN_FACTS) - set(FORECASTER_FACTS)  # those the forecaster brings
     for name in SCENARIO_DIMENSIONS:
         write_dimension(con, name, dims.tables[name])
     write_dimension(

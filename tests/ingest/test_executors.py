@@ -121,6 +121,10 @@ def test_ray_executor_writes_the_same_records_as_the_local_pool(tiny) -> None:
     )
     for table in COMPARED_TABLES:
         assert local_rows[table] == ray_rows[table], table
+    from tests.support.reactive_checks import assert_reactive_outcomes_complete  # issue 15
+
+    for db in (root / "local.duckdb", root / "ray.duckdb"):
+        assert_reactive_outcomes_complete(db, "synthetic_world")
 
 
 def test_training_dispatched_to_ray_gives_the_local_weights(tmp_path: Path) -> None:

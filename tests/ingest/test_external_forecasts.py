@@ -473,3 +473,10 @@ def test_joint_table_round_trips_through_the_av_frame(study_data, tmp_path: Path
     for sid, f in forecasts.items():
         np.testing.assert_allclose(loaded.joint[sid].av_xy_m, f.av_xy_m, atol=1e-9)
         np.testing.assert_allclose(loaded.joint[sid].traffic_xy_m, f.traffic_xy_m, atol=1e-9)
+
+
+def test_external_forecasts_get_reactive_outcomes_for_every_candidate(study: dict[str, Path]) -> None:
+    """Issue 15: outcomes are forecast-independent, so a warehouse holding external runs has them all."""
+    from tests.support.reactive_checks import assert_reactive_outcomes_complete
+
+    assert_reactive_outcomes_complete(study["db"], "synthetic_world")

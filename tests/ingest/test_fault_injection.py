@@ -52,9 +52,11 @@ from ingest.external_forecasts import marginals_of_joint
 from ingest.forecast_export import joint_forecast_table, marginal_forecast_table, write_forecast_table
 from ingest.study_data import load_study_data, prepare_data
 from pairing.cli import EXIT_REFUSED, EXIT_SCENARIOS_FAILED, main
+from sql import load_sql
 from tests.ingest.test_executors import speed_forecast
 from warehouse.catalogue import TABLES, Role
 from warehouse.commit_hook import COUNT_COMMITS, KILL_AT_COMMIT, KILL_BEFORE_COMMIT
+from warehouse.marts import MARTS
 
 REPO = Path(__file__).resolve().parents[2]
 WALL_CLOCK_COLUMNS = frozenset({"completed_at", "recorded_at", "applied_at"})
@@ -114,6 +116,21 @@ def describe_difference(db: Path, reference: Path) -> str:
             f"{', first ' + extra[0][:300] if extra else ''}"
         )
     return "\n".join(lines)
+
+
+def mart_differences(db: Path) -> list[str]:
+    """Marts whose `sql/queries/check_mart_*.sql` finds cells unequal to their views (must be none)."""
+    con = duckdb.connect(str(db), read_only=True)
+    try:
+        con.execute("set threads = 1")
+        sql = {view: load_sql(f"queries/check_mart_{view}.sql") for view in MARTS}
+        return [
+            f"{v}: {rows[:2]}"
+            for v in MARTS
+            if (rows := con.execute(sql[v], {"tolerance": 1e-12}).fetchall())
+        ]
+    finally:
+        con.close()
 
 
 def replayed_copy(db: Path, into: Path) -> Path:
@@ -394,6 +411,8 @@ def run_trial(
         trial.problem = "after the rerun the tables differ:\n" + describe_difference(
             db, ref.after[trial.command]
         )
+    elif unequal := mart_differences(db):
+        trial.problem = f"after the rerun marts differ from their views: {unequal}"
     return trial
 
 

@@ -19,7 +19,10 @@ from warehouse.catalogue import RUN_FACTS, TABLES
 pytestmark = pytest.mark.slow
 
 # Every table the study must fill (a trained run has no `run_controls` row; a clean study no failure).
-COUNTED_TABLES = tuple(t for t in TABLES if t not in ("run_controls", "failures"))
+# Tables a plain study leaves empty: optional controls and failures, and what only `pairing validate`
+# (oracle runs, worlds of several couplings) and `analysis.calibration` (an oracle pool) write.
+KNOWN_TRUTH_ONLY = ("oracle_dependence", "world_differences", "interval_calibration")
+COUNTED_TABLES = tuple(t for t in TABLES if t not in ("run_controls", "failures", *KNOWN_TRUTH_ONLY))
 
 
 def tiny_config_text() -> str:
@@ -169,3 +172,16 @@ def test_evaluating_another_root_leaves_the_studys_split_plan_alone(study: Path,
         assert con.execute("select run_id from runs").fetchall() == [("n12-s17",)]
     finally:
         con.close()
+
+
+def test_the_study_stores_world_rule_reactive_outcomes_and_reports_them(study: Path) -> None:
+    """Issue 15: every candidate of the synthetic study has reactive outcomes, and the report shows them."""
+    from tests.support.reactive_checks import assert_reactive_outcomes_complete
+
+    work = study.parent / "work"
+    assert_reactive_outcomes_complete(work / "results.duckdb", "synthetic_world")
+    assert {"reactive_aggregate", "reactive_run_effects", "reactive_agreement"} <= {
+        p.stem for p in (work / "tables").glob("*.csv")
+    }
+    report = (work / "figures" / "report.html").read_text()
+    assert all(f'id="table-{name}"' in report for name in ("reactive_aggregate", "reactive_agreement"))

@@ -28,9 +28,12 @@ from warehouse.catalogue import (
     read_tables,
 )
 from warehouse.errors import WarehouseError
+from warehouse.marts import MARTS, mart_name
 from warehouse.migrations import migration_files
 
-_BOOKKEEPING = {"schema_version", "schema_views"}  # created by warehouse.migrations, not by sql/schema
+# Created by warehouse.migrations and warehouse.marts (mart tables take their views' columns),
+# not by sql/schema.
+_BOOKKEEPING = {"schema_version", "schema_views", *(mart_name(view) for view in MARTS)}
 
 
 def _columns(con: duckdb.DuckDBPyConnection) -> dict[str, set[str]]:

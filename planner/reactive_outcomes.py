@@ -1,0 +1,108 @@
+"""Reactive outcomes: each candidate against traffic that answers it (after selection only, issue 15).
+
+The recorded outcomes (`planner.outcomes`) score every candidate against the one recorded future,
+which reacted to what the AV really did. Here candidate c is scored against its own rollout
+(`records.reactive.ReactiveTraffic`, rows c): the same terms, horizons, footprint scales and
+weights (`planner.outcomes.outcome_terms_by_reading`), so the two kinds differ only in the traffic.
+Regret is the reactive cost minus the lowest reactive cost on the candidate's route.
+
+Which boxes count: an actor's box exists at a step where `ReactiveTraffic.valid` says so (a
+replayed log actor exists where it was recorded, a simulated one where the rule keeps it), and only
+boxes that both exist at that step can overlap; the AV's candidate box always exists.
+
+Clearance readings apply per candidate: 'all_steps' averages the penalty over every step of the
+horizon (a step without any existing box adds none), 'observed_steps' over the steps at which some
+box of that candidate's traffic exists. Traffic that equals the recorded future (valid = the
+recorded validity) therefore gives exactly the recorded outcomes under both readings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import fields
+
+import numpy as np
+
+from planner.config import PlannerConfig
+from planner.costs import closest_separation_m
+from planner.footprints import candidate_tracks, traffic_tracks
+from planner.geometry import BoxTracks, sat_separation_near_m
+from planner.outcomes import outcome_steps, outcome_terms_by_reading
+from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S
+from records.arrays import NDArrayBool, NDArrayFloat
+from records.choices import CLEARANCE_READINGS, ClearanceReading
+from records.decisions import CandidateSet, ReactiveOutcomes
+from records.reactive import ReactiveTraffic
+from records.scenario import Scenario
+
+
+def _rows(tracks: BoxTracks, start: int, stop: int) -> BoxTracks:
+    return BoxTracks(*(getattr(tracks, f.name)[start:stop] for f in fields(BoxTracks)))
+
+
+def reactive_closest_separation_m(
+    scenario: Scenario,
+    candidates: CandidateSet,
+    traffic: ReactiveTraffic,
+    config: PlannerConfig,
+    footprint_scales: NDArrayFloat,
+) -> tuple[NDArrayFloat, NDArrayBool]:
+    """Closest separation (S, C, T) of each candidate to its own traffic, and (C, T) box existence.
+
+    +inf where no box of that candidate's traffic exists (or all are beyond the clearance margin).
+    """
+    n_cand, n_steps = len(candidates.candidate_ids), config.n_steps
+    n_actors = scenario.n_traffic
+    if traffic.valid.shape[:2] != (n_cand, n_actors) or traffic.valid.shape[2] < n_steps:
+        raise ValueError(
+            f"scenario {scenario.scenario_id}: reactive traffic {traffic.valid.shape} does not match "
+            f"{n_cand} candidates x {n_actors} traffic actors x {n_steps} steps"
+        )
+    valid = np.asarray(traffic.valid[:, :, :n_steps], dtype=bool)  # (C, A, T)
+    observed: NDArrayBool = np.asarray(valid.any(axis=1), dtype=bool)  # (C, T)
+    closest = np.full((len(footprint_scales), n_cand, n_steps), np.inf)
+    if not (n_actors and n_cand):
+        return closest, observed
+    av = candidate_tracks(candidates, config)
+    boxes = traffic_tracks(
+        scenario, traffic.xy_m[:, :, :n_steps], traffic.heading_rad[:, :, :n_steps], valid, config
+    )  # C * A tracks, candidate-major
+    for c in range(n_cand):
+        sep = sat_separation_near_m(
+            _rows(av, c, c + 1),
+            _rows(boxes, c * n_actors, (c + 1) * n_actors),
+            footprint_scales,
+            config.clearance_margin_m,
+        )  # (S, 1, A, T)
+        closest[:, c] = closest_separation_m(sep, valid[c])[:, 0]
+    return closest, observed
+
+
+def score_reactive_outcomes_by_reading(
+    scenario: Scenario,
+    candidates: CandidateSet,
+    traffic: ReactiveTraffic,
+    config: PlannerConfig,
+    footprint_scales: Sequence[float] = FOOTPRINT_SCALES,
+    horizons_s: Sequence[float] = OUTCOME_HORIZONS_S,
+    readings: Sequence[ClearanceReading] = CLEARANCE_READINGS,
+) -> tuple[ReactiveOutcomes, ...]:
+    """Overlap, clearance, cost and regret (S, H, C) against each candidate's own traffic, per reading."""
+    scales = np.asarray(footprint_scales, dtype=np.float64)
+    horizons = np.asarray(horizons_s, dtype=np.float64)
+    steps = outcome_steps(horizons, config)
+    closest, observed = reactive_closest_separation_m(scenario, candidates, traffic, config, scales)
+    terms = outcome_terms_by_reading(closest, observed, candidates, config, steps, readings)
+    return tuple(
+        ReactiveOutcomes(
+            rule=traffic.rule,
+            footprint_scales=scales,
+            horizons_s=horizons,
+            overlap=t.overlap,
+            clearance_cost=t.clearance_cost,
+            cost=t.cost,
+            regret=t.regret,
+            clearance_reading=reading,
+        )
+        for reading, t in zip(readings, terms, strict=True)
+    )
