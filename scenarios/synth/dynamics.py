@@ -4,7 +4,8 @@ Every agent accelerates by IDM towards its desired speed, the most constraining 
 real leaders on shared lanes and, at conflicts, a virtual stopped obstacle at the stop point.
 
 Conflict gate. For a directed pair (i gives way to j) the gate is open while j is within its
-approach window of the conflict (distance < v_j * `LOOKAHEAD_S` + 8 m) and has not cleared it.
+approach window of the conflict (distance < v_j * lookahead_j + 8 m, the agent's `AgentPlan.lookahead_s`,
+`traffic.LOOKAHEAD_S` by default) and has not cleared it.
 While the gate is open, i can still stop comfortably (`COMFORT_BRAKE_MPS2`) and has not given up
 (stuck for more than `MAX_WAIT_S`), i waits before the conflict.
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from records.arrays import NDArrayBool, NDArrayFloat
 from scenarios.synth.decisions import Decisions
-from scenarios.synth.traffic import COMFORT_BRAKE_MPS2, LOOKAHEAD_S, MAX_WAIT_S, STEP_S, Tables
+from scenarios.synth.traffic import COMFORT_BRAKE_MPS2, MAX_WAIT_S, STEP_S, Tables
 
 OBSERVED_STOP_MPS = 0.5
 OBSERVED_BRAKE_MPS2 = 0.3
@@ -69,7 +70,7 @@ def initial_state(tables: Tables) -> State:
 def gates(tables: Tables, s_m: NDArrayFloat, v_mps: NDArrayFloat) -> NDArrayBool:
     """(B, P) whether each directed pair's conflict gate is open (cj near the conflict, not cleared)."""
     cj = tables.cj
-    return ((tables.c_conflict_j_m - s_m[:, cj]) < v_mps[:, cj] * LOOKAHEAD_S + 8.0) & (
+    return ((tables.c_conflict_j_m - s_m[:, cj]) < v_mps[:, cj] * tables.lookahead_s[cj] + 8.0) & (
         s_m[:, cj] < tables.c_clear_m
     )
 

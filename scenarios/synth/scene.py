@@ -6,20 +6,27 @@ hold cross traffic at a red light, keep pedestrians at the kerb and move everyon
 Layout shares are fixed (`LAYOUT_SHARES`) so that all six strata of the study occur.
 
 Profile "known_truth" (`PROFILES`, `compose_known_truth`) composes a world where the AV's
-interactions are open at t = 49, so that `coupling` shows in the future: every scene is a junction
-whose AV meets two or three partner vehicles (crossing or merging with its turn lane), each timed
-to reach its conflict point within `KNOWN_TRUTH_CROSS_S` of the AV, so P(gives way) is far from 0
-and 1; the AV and every partner are just outside their approach windows (`traffic.LOOKAHEAD_S`:
-v * 5 s + 8 m from the conflict, plus `KNOWN_TRUTH_MARGIN_M`) so no choice between them is
-committed at t = 49 (it is drawn then, see `decisions`), yet the windows open within a fraction of
-a second, so who gives way moves the parties by metres within the 6 s horizon. The timed agents
-keep their speed through the history (desired speed = initial speed, no vehicle placed ahead of
-them on their approach, no walker on a crosswalk they cross), so the timing holds at t = 49, and
-partners start within `KNOWN_TRUTH_REACH_M` of the AV at t = 49, so the reader selects them.
-Crosswalk interactions stay (walkers elsewhere, pedestrians waiting at the kerb) but are not the
-open ones: pedestrians always have priority. `KNOWN_TRUTH_SINGLE_ROUTE_SHARE` of the scenes put the AV
-on a T junction's single-successor approach (single-route strata); the AV's speed range makes both
-intersection (junction within 50 m) and other multi-route strata occur.
+interactions are open at t = 49 and decided inside the 6 s horizon, so that `coupling` shows in the
+future and in the planner's costs: every scene is a junction whose AV meets two or three partner
+vehicles (crossing or merging with its turn lane), each timed to reach its conflict point within
+`KNOWN_TRUTH_CROSS_S` of the AV, so P(gives way) is far from 0 and 1. Every agent's approach window
+is `KNOWN_TRUTH_LOOKAHEAD_S` (v * 2 s + 8 m from a conflict, `AgentPlan.lookahead_s`; the default
+profile keeps `traffic.LOOKAHEAD_S` = 5 s), and the AV and every partner stand just outside it at
+t = 49 (plus `KNOWN_TRUTH_MARGIN_M`), about 2.5-4 s from the conflict: no choice between them is
+committed at t = 49 (it is drawn then, see `decisions`), the windows open within a fraction of a
+second, and the crossing falls well inside the horizon, so who gives way decides which candidates
+meet a partner. No vehicle follows the AV on its approach (the guard keeps what shares its lane
+`KNOWN_TRUTH_AV_GUARD_M` behind its start, out of reach within the horizon): a follower that
+follows the world's AV would rear-end every candidate braking harder than the world's AV in every
+forecast mode, masking the interaction.
+The timed agents keep their speed through the history (desired speed = initial speed, no vehicle
+placed ahead of them on their approach, no walker on a crosswalk they cross), so the timing holds
+at t = 49, and partners start within `KNOWN_TRUTH_REACH_M` of the AV at t = 49, so the reader
+selects them. Crosswalk interactions stay (walkers elsewhere, pedestrians waiting at the kerb) but
+are not the open ones: pedestrians always have priority. `KNOWN_TRUTH_SINGLE_ROUTE_SHARE` of the
+scenes put the AV on a T junction's single-successor approach (single-route strata), and
+`KNOWN_TRUTH_FAR_SHARE` of the others put it `KNOWN_TRUTH_FAR_M` before the junction (the "other"
+multi-route strata; partners timed to its arrival there too), so all six strata occur.
 """
 
 from __future__ import annotations
@@ -60,9 +67,16 @@ KNOWN_TRUTH_PARTNER_SPEED_MPS = (6.0, 12.0)
 KNOWN_TRUTH_PARTNERS = (2, 3)
 KNOWN_TRUTH_CROSS_S = (-0.8, 0.8)  # partner's time to the conflict minus the AV's, at t = 49
 KNOWN_TRUTH_MARGIN_M = (0.3, 2.0)  # beyond the approach window at t = 49
+KNOWN_TRUTH_LOOKAHEAD_S = 2.0  # every known-truth agent's approach window (`AgentPlan.lookahead_s`)
+KNOWN_TRUTH_FAR_SHARE = 0.12  # multi-route scenes with the junction > 50 m ahead ("other" strata)
+KNOWN_TRUTH_FAR_M = (52.0, 60.0)  # the AV's distance to the junction at t = 49 in those
+KNOWN_TRUTH_FAR_AV_SPEED_MPS = (10.0, 13.0)
 KNOWN_TRUTH_REACH_M = 90.0  # partners within this of the AV at t = 49 (the reader keeps actors <= 100 m)
 KNOWN_TRUTH_TRIES = 20
 KNOWN_TRUTH_GUARD_M = 15.0  # background traffic starts at least this far behind a timed queue
+# and this far behind the AV, so that what shares its lane (cyclists, < 7.3 m/s) cannot reach its
+# t = 49 position within the 6 s horizon: 60 m - (7.3 - 5) m/s * 4.9 s > 7.3 m/s * 6 s
+KNOWN_TRUTH_AV_GUARD_M = 60.0
 STATIC_TYPES = ("static", "background", "construction", "riderless_bicycle")
 
 
@@ -118,8 +132,11 @@ def random_route(
 class _Placer:
     """Builds agent plans on one network and keeps vehicles on the same start lane apart."""
 
-    def __init__(self, network: RoadNetwork, rng: np.random.Generator) -> None:
+    def __init__(
+        self, network: RoadNetwork, rng: np.random.Generator, lookahead_s: float = LOOKAHEAD_S
+    ) -> None:
         self.network, self.rng = network, rng
+        self.lookahead_s = lookahead_s  # every plan's approach window (`AgentPlan.lookahead_s`)
         self.plans: list[AgentPlan] = []
         self._taken: list[tuple[NDArrayFloat, float]] = []  # (position at t = 0, clearance radius)
         self.guard_m: dict[int, float] = {}  # start lane -> vehicles there must start behind this
@@ -162,6 +179,7 @@ class _Placer:
             speed_mps * (float(self.rng.uniform(0.95, 1.12)) if desired_factor is None else desired_factor),
             lateral_m,
             held,
+            self.lookahead_s,
         )
         self._taken.append((xy, radius_m))
         self.plans.append(plan)
@@ -190,6 +208,7 @@ class _Placer:
             speed_mps,
             float(self.rng.uniform(-0.8, 0.8)),
             held,
+            self.lookahead_s,
         )
         self.plans.append(plan)
         return plan
@@ -375,7 +394,9 @@ def _surroundings(
         if rng.random() < 0.5:
             path_m = geo.resample(np.stack([kerb - 2.0 * tangent, kerb + 2.0 * tangent]), PATH_SPACING_M)
             if placer.free(kerb, 6.0):
-                placer.plans.append(AgentPlan("vehicle", path_m, (), (), 2.0, 0.0, 0.0, 0.0, True))
+                placer.plans.append(
+                    AgentPlan("vehicle", path_m, (), (), 2.0, 0.0, 0.0, 0.0, True, placer.lookahead_s)
+                )
         else:
             walk = np.stack([kerb - normal * 2.0 - 15.0 * tangent, kerb - normal * 2.0 + 15.0 * tangent])
             placer.pedestrian(
@@ -479,8 +500,8 @@ def _partner_options(
 
 
 def _window_m(speed_mps: float, rng: np.random.Generator) -> float:
-    """Distance to a conflict just outside the approach window at `speed_mps` (see `dynamics.gates`)."""
-    return speed_mps * LOOKAHEAD_S + 8.0 + float(rng.uniform(*KNOWN_TRUTH_MARGIN_M))
+    """Distance to a conflict just outside the known-truth approach window at `speed_mps` (see `gates`)."""
+    return speed_mps * KNOWN_TRUTH_LOOKAHEAD_S + 8.0 + float(rng.uniform(*KNOWN_TRUTH_MARGIN_M))
 
 
 def compose_known_truth(rng: np.random.Generator) -> Scene:
@@ -496,7 +517,7 @@ def compose_known_truth(rng: np.random.Generator) -> Scene:
         network = _build_network(layout, rng, True)
         av_chains = list(network.av_chains)
     conflicts = lane_conflicts(network)
-    placer = _Placer(network, rng)
+    placer = _Placer(network, rng, KNOWN_TRUTH_LOOKAHEAD_S)
 
     # --- the AV's approach and turn, among those that meet at least one other approach
     for _ in range(50):
@@ -516,13 +537,17 @@ def compose_known_truth(rng: np.random.Generator) -> Scene:
         if len(chosen) < n_partners and options[k].chain not in [c.chain for c in chosen]:
             chosen.append(options[k])
 
-    # --- the AV just outside its window for the first partner conflict at t = 49, speed held
-    av_speed = float(rng.uniform(*KNOWN_TRUTH_AV_SPEED_MPS))
-    s49_m = min(c.av_conflict_m for c in chosen) - _window_m(av_speed, rng)
+    # --- the AV just outside its window for the first partner conflict at t = 49 (or, in a far
+    # scene, more than 50 m before the junction), speed held
+    if not single and rng.random() < KNOWN_TRUTH_FAR_SHARE:
+        av_speed = float(rng.uniform(*KNOWN_TRUTH_FAR_AV_SPEED_MPS))
+        s49_m = chain_m - float(rng.uniform(*KNOWN_TRUTH_FAR_M))
+    else:
+        av_speed = float(rng.uniform(*KNOWN_TRUTH_AV_SPEED_MPS))
+        s49_m = min(c.av_conflict_m for c in chosen) - _window_m(av_speed, rng)
     av = placer.vehicle(av_route, s49_m - av_speed * OBSERVED_S, av_speed, force=True, desired_factor=1.0)
-    assert av is not None
-    _followers(placer, av_chain, av.s0_m, av_speed, rng)
-    placer.guard_behind(av_chain[0], min(p.s0_m for p in placer.plans) - KNOWN_TRUTH_GUARD_M)
+    assert av is not None  # no followers: see the module docstring
+    placer.guard_behind(av_chain[0], av.s0_m - KNOWN_TRUTH_AV_GUARD_M)
 
     # --- partners: each reaches its conflict within KNOWN_TRUTH_CROSS_S of the AV, outside its window
     timed = [av]

@@ -40,7 +40,9 @@ class AgentPlan:
 
     `path_m` is (K, 2) at `PATH_SPACING_M`; `lane_ids`/`lane_offsets_m` say where each lane starts
     along it (empty for pedestrians, who walk crosswalk lines). A `held` agent stands still throughout
-    (queued at a red light, waiting at a kerb, parked).
+    (queued at a red light, waiting at a kerb, parked). `lookahead_s` sets the agent's approach
+    window (`dynamics.gates`: within v * lookahead_s + 8 m of a conflict), `LOOKAHEAD_S` unless the
+    scene's profile shortens it.
     """
 
     kind: str
@@ -52,6 +54,7 @@ class AgentPlan:
     desired_mps: float
     lateral_m: float = 0.0
     held: bool = False
+    lookahead_s: float = LOOKAHEAD_S
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,7 @@ class Tables:
     lateral_m: NDArrayFloat
     half_len_m: NDArrayFloat
     desired_mps: NDArrayFloat
+    lookahead_s: NDArrayFloat  # (N,) approach windows, see `AgentPlan`
     held: NDArrayBool
     is_ped: NDArrayBool
     accel_max_mps2: NDArrayFloat
@@ -255,6 +259,7 @@ def build_tables(
         lateral_m=np.array([p.lateral_m for p in plans]),
         half_len_m=half_len,
         desired_mps=np.array([p.desired_mps for p in plans]),
+        lookahead_s=np.array([p.lookahead_s for p in plans], dtype=float),
         held=held,
         is_ped=is_ped,
         accel_max_mps2=accel_max,

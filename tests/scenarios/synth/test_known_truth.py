@@ -11,16 +11,17 @@ import pytest
 from records.scenario import ACTOR_RADIUS_M
 from scenarios.synth import continuation as cont
 from scenarios.synth import decisions as dec
+from scenarios.synth import dynamics
 from scenarios.synth.known_truth import coupling_sensitive_share, generated_coupling_share
-from scenarios.synth.scene import compose_scene
-from scenarios.synth.traffic import ARRIVAL_NOISE_S, Tables
+from scenarios.synth.scene import KNOWN_TRUTH_LOOKAHEAD_S, compose_scene
+from scenarios.synth.traffic import ARRIVAL_NOISE_S, LOOKAHEAD_S, N_FUTURE_STEPS, STEP_S, Tables
 from scenarios.synth.world import scenario_streams, write_synthetic_world
 
 SEED = 3
 
 
 def test_known_truth_worlds_are_coupling_sensitive_and_default_worlds_are_not() -> None:
-    """The issue's bar, >= half (at 300 scenarios: 74% seed 3, 73% seed 11; default 8%, 6%; here 68%, 2%)."""
+    """The issue's bar, >= half (here 70% vs default 2.5%; 80 scenes of seed 5: 74%)."""
     known = generated_coupling_share(SEED, 40, "known_truth")
     default = generated_coupling_share(SEED, 40, "default")
     assert known.share >= 0.5
@@ -58,7 +59,7 @@ def _open_partners(snap: cont.Snapshot) -> list[int]:
 
 
 def test_known_truth_scenes_hold_an_open_interaction_and_keep_their_timing() -> None:
-    """At 200 scenes: 96.5% hold one (default: 1.5%); the AV's speed changes in 1 of 200 histories."""
+    """Most scenes hold an open partner and a steady AV; all three route/junction kinds occur."""
     n, opened, steady, single, far, near = 40, 0, 0, 0, 0, 0
     for index in range(n):
         rng, _ = scenario_streams(SEED, "val", index)
@@ -103,3 +104,27 @@ def test_coupling_makes_progress_depend_not_the_drawn_marginals() -> None:
     assert len(corr[1.0]) >= 5
     assert np.mean(corr[1.0]) < -0.3 < np.mean(corr[0.0])
     assert abs(np.mean(corr[0.0])) < 0.15
+
+
+def test_known_truth_windows_are_short_and_nothing_follows_the_av() -> None:
+    """Plans carry the profile's window (default 5 s), and the gates open by it; no vehicle tails the AV."""
+    for index in range(12):
+        rng, _ = scenario_streams(SEED, "val", index)
+        default = compose_scene(rng, "default")
+        assert {p.lookahead_s for p in default.plans} == {LOOKAHEAD_S}
+        rng, _ = scenario_streams(SEED, "val", index)
+        scene = compose_scene(rng, "known_truth")
+        assert {p.lookahead_s for p in scene.plans} == {KNOWN_TRUTH_LOOKAHEAD_S}
+        snap = cont.run_history(list(scene.plans), scene.network, 1.0, rng)
+        tb, s, v = snap.tables, snap.state.s_m, snap.state.v_mps
+        # an independent reading of the gate: cj within v * window + 8 m of the conflict, not cleared
+        dist = tb.c_conflict_j_m - s[0, tb.cj]
+        expected = (dist < v[0, tb.cj] * KNOWN_TRUTH_LOOKAHEAD_S + 8.0) & (s[0, tb.cj] < tb.c_clear_m)
+        assert np.array_equal(dynamics.gates(tb, s, v)[0], expected)
+        # whatever follows the AV at t = 49 cannot reach its position there within the 6 s horizon
+        for j in np.flatnonzero(tb.fj == 0):
+            i = int(tb.fi[j])
+            on_shared = tb.f_from_m[j] <= min(s[0, i] - tb.f_offset_m[j], s[0, 0]) <= tb.f_to_m[j]
+            behind_m = s[0, 0] + tb.f_offset_m[j] - s[0, i] - tb.f_len_m[j]  # in i's arc length
+            if on_shared and behind_m > 0.0 and not tb.held[i]:
+                assert behind_m > tb.desired_mps[i] * N_FUTURE_STEPS * STEP_S, (index, scene.plans[i].kind)
