@@ -54,6 +54,7 @@ from ingest.study_data import load_study_data, prepare_data
 from pairing.cli import EXIT_REFUSED, EXIT_SCENARIOS_FAILED, main
 from sql import load_sql
 from tests.ingest.test_executors import speed_forecast
+from tests.support.optional_tables import KNOWN_TRUTH_ONLY
 from warehouse.catalogue import TABLES, Role
 from warehouse.commit_hook import COUNT_COMMITS, KILL_AT_COMMIT, KILL_BEFORE_COMMIT
 from warehouse.marts import MARTS
@@ -478,7 +479,11 @@ def test_the_reference_fills_every_table_and_commits_in_every_phase(reference: R
     digests = reference.digests[-1]
     assert set(TABLES) <= set(digests), sorted(set(TABLES) - set(digests))
     # every dimension and fact gets rows; bookkeeping (failures, the analysis's outputs) may stay empty
-    empty = sorted(t for t, table in TABLES.items() if table.role is not Role.OPERATION and not digests[t][0])
+    empty = sorted(
+        t
+        for t, table in TABLES.items()
+        if table.role is not Role.OPERATION and t not in KNOWN_TRUTH_ONLY and not digests[t][0]
+    )
     assert not empty, f"the reference left tables empty: {empty}"
     con = duckdb.connect(str(reference.after[-1]), read_only=True)
     try:

@@ -14,14 +14,12 @@ import pytest
 
 from ingest.config import load_config, packaged_config
 from pairing.cli import main
+from tests.support.optional_tables import KNOWN_TRUTH_ONLY
 from warehouse.catalogue import RUN_FACTS, TABLES
 
 pytestmark = pytest.mark.slow
 
 # Every table the study must fill (a trained run has no `run_controls` row; a clean study no failure).
-# Tables a plain study leaves empty: optional controls and failures, and what only `pairing validate`
-# (oracle runs, worlds of several couplings) and `analysis.calibration` (an oracle pool) write.
-KNOWN_TRUTH_ONLY = ("oracle_dependence", "world_differences", "interval_calibration")
 COUNTED_TABLES = tuple(t for t in TABLES if t not in ("run_controls", "failures", *KNOWN_TRUTH_ONLY))
 
 
