@@ -19,6 +19,7 @@ from models.metrics import joint_forecast_metrics, marginal_forecast_metrics
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
 from planner.evaluate import score_and_decide
+from planner.log_replay import idm_log_replay
 from planner.outcomes import score_recorded_outcomes_by_reading
 from planner.reactive_outcomes import score_reactive_outcomes_by_reading
 from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S, Setting
@@ -28,6 +29,7 @@ from records.decisions import CandidateSet
 from records.forecast import CONSTANT_VELOCITY_MODE, JointForecast, MarginalForecast
 from records.reactive import ReactiveTraffic
 from records.scenario import Scenario
+from scenarios.synth.rollout import SyntheticRollouts, is_synthetic_world
 
 
 @dataclass(frozen=True)
@@ -65,13 +67,9 @@ def reactive_rollout(data_root: str, config: PlannerConfig) -> ReactiveRollout:
     anything else (real AV2 data, a test's scenes) gets IDM log replay (`planner.log_replay`, with
     the planner config's box sizes).
     """
-    from scenarios.synth.rollout import SyntheticRollouts, is_synthetic_world
-
     if data_root and is_synthetic_world(Path(data_root)):
         rollouts = SyntheticRollouts(Path(data_root))
         return lambda sc, cands: rollouts.reactive_traffic(sc, cands.xy_m, cands.heading_rad)
-    from planner.log_replay import idm_log_replay
-
     return lambda sc, cands: idm_log_replay(sc, cands.xy_m, cands.heading_rad, config=config)
 
 
