@@ -294,7 +294,12 @@ def _concat(parts: list[_Seen]) -> _Seen:
     for name in fields:
         arrays = [np.asarray(getattr(p, name)) for p in parts]
         lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
-        out[name] = np.concatenate([np.broadcast_to(a, lead + a.shape[-1:]) for a in arrays], axis=-1)
+        joined = np.empty(lead + (sum(a.shape[-1] for a in arrays),), dtype=np.result_type(*arrays))
+        start = 0
+        for a in arrays:  # slice assignment broadcasts each part (cheaper than broadcast_to + concatenate)
+            joined[..., start : start + a.shape[-1]] = a
+            start += a.shape[-1]
+        out[name] = joined
     return _Seen(**out)
 
 
@@ -463,6 +468,42 @@ def _simulate(
     cos_max = float(np.cos(params.max_heading_diff_rad))
     tracked = np.r_[0, 1 + n_replay + np.arange(n_react)]  # agents that can deviate: the AV, reactive ones
 
+    # The AV and the reactive vehicles where the log had them, seen from the follower's logged
+    # position, at every m at once (rows m of the leading axis; nothing here depends on the rollout).
+    l_s, l_d, l_c, l_sn, l_h = knots.at(s_log.T)
+    logged = _concat(
+        [
+            _Seen(
+                log_s[:, 0, :].T[:, :, None],
+                log_d[:, 0, :].T[:, :, None],
+                log_c[:, 0, :].T[:, :, None],
+                log_sn[:, 0, :].T[:, :, None],
+                log_h[0][:, None, None],
+                np.zeros((1, 1, 1)),
+                np.zeros((1, 1, 1)),
+                log_valid[0][:, None, None],
+            ),
+            _Seen(
+                l_s,
+                l_d,
+                l_c,
+                l_sn,
+                l_h[:, None],
+                np.zeros((1, 1, 1)),
+                np.zeros((1, 1, 1)),
+                react_valid.T[:, None, :] & not_self,
+            ),
+        ]
+    )
+    gap_log_all, was_ahead_all = _gaps(
+        logged,
+        half_length_j[tracked],
+        half_width_j[tracked],
+        s_log.T[:, :, None],
+        hl_i,
+        reach_i,
+        cos_max,
+    )  # (61, R, 1 + R)
     lag = np.zeros((n_cand, n_react, n_time))
     s = np.broadcast_to(s_log, (n_cand, n_react, n_time)).copy()
     speed = np.broadcast_to(
@@ -508,41 +549,7 @@ def _simulate(
         s_i = s[:, :, m, None]
         gap, ahead = _gaps(now, half_length_j, half_width_j, s_i, hl_i, reach_i, cos_max)
         ahead &= gap <= params.lookahead_m
-        # The AV and the reactive vehicles where the log had them, seen from the follower's logged position.
-        l_s, l_d, l_c, l_sn, l_h = knots.at(s_log[None, :, m])
-        logged = _concat(
-            [
-                _Seen(
-                    log_s[None, :, 0, m, None],
-                    log_d[None, :, 0, m, None],
-                    log_c[None, :, 0, m, None],
-                    log_sn[None, :, 0, m, None],
-                    log_h[None, None, 0, m, None],
-                    np.zeros((1, 1, 1)),
-                    np.zeros((1, 1, 1)),
-                    log_valid[None, None, 0, m, None],
-                ),
-                _Seen(
-                    l_s,
-                    l_d,
-                    l_c,
-                    l_sn,
-                    l_h[:, None],
-                    np.zeros((1, 1, 1)),
-                    np.zeros((1, 1, 1)),
-                    react_valid[None, None, :, m] & not_self,
-                ),
-            ]
-        )
-        gap_log, was_ahead = _gaps(
-            logged,
-            half_length_j[tracked],
-            half_width_j[tracked],
-            s_log[None, :, m, None],
-            hl_i,
-            reach_i,
-            cos_max,
-        )
+        gap_log, was_ahead = gap_log_all[m : m + 1], was_ahead_all[m : m + 1]
         deviates = np.zeros(ahead.shape, dtype=bool)
         deviates[..., tracked] = ahead[..., tracked] & (
             ~was_ahead | (gap[..., tracked] < gap_log - params.deviation_tol_m)

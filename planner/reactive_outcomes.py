@@ -35,6 +35,8 @@ from records.decisions import CandidateSet, ReactiveOutcomes
 from records.reactive import ReactiveTraffic
 from records.scenario import Scenario
 
+_GROUP_ELEMENTS = 2_000_000
+
 
 def _rows(tracks: BoxTracks, start: int, stop: int) -> BoxTracks:
     return BoxTracks(*(getattr(tracks, f.name)[start:stop] for f in fields(BoxTracks)))
@@ -67,14 +69,22 @@ def reactive_closest_separation_m(
     boxes = traffic_tracks(
         scenario, traffic.xy_m[:, :, :n_steps], traffic.heading_rad[:, :, :n_steps], valid, config
     )  # C * A tracks, candidate-major
-    for c in range(n_cand):
+    # One call per group of G candidates against the group's traffic (each pair's separation is
+    # computed on its own, so the values equal per-candidate calls); candidate c's own traffic is
+    # the diagonal block. G bounds the (S, G, G A, T) result at about _GROUP_ELEMENTS values.
+    n_scales = len(footprint_scales)
+    group = max(1, int(np.sqrt(_GROUP_ELEMENTS / (n_scales * n_actors * n_steps))))
+    for lo in range(0, n_cand, group):
+        hi = min(lo + group, n_cand)
         sep = sat_separation_near_m(
-            _rows(av, c, c + 1),
-            _rows(boxes, c * n_actors, (c + 1) * n_actors),
+            _rows(av, lo, hi),
+            _rows(boxes, lo * n_actors, hi * n_actors),
             footprint_scales,
             config.clearance_margin_m,
-        )  # (S, 1, A, T)
-        closest[:, c] = closest_separation_m(sep, valid[c])[:, 0]
+        )  # (S, G, G A, T)
+        diag = np.arange(hi - lo)
+        own = sep.reshape(n_scales, hi - lo, hi - lo, n_actors, n_steps)[:, diag, diag]  # (S, G, A, T)
+        closest[:, lo:hi] = closest_separation_m(own, valid[lo:hi])
     return closest, observed
 
 

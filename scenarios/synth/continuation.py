@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from records.arrays import NDArrayBool, NDArrayFloat
+from records.arrays import NDArrayBool, NDArrayFloat, NDArrayInt
 from scenarios.synth import decisions as dec
 from scenarios.synth import dynamics
 from scenarios.synth.roads import RoadNetwork
@@ -182,11 +182,49 @@ def project_onto_path(
     lo = max(int((s_from_m - 10.0) / PATH_SPACING_M), 0)
     hi = min(int((s_from_m + ahead_m) / PATH_SPACING_M) + 1, k - 1)
     a, seg = path_m[lo:hi], np.diff(path_m[lo : hi + 1], axis=0)  # segments a -> a + seg
-    pts = xy_m.reshape(-1, 1, 2)
+    pts = xy_m.reshape(-1, 2)
     length2 = np.maximum(np.sum(seg**2, axis=1), 1e-12)
-    u = np.clip(np.sum((pts - a) * seg, axis=2) / length2, 0.0, 1.0)  # (M, S)
-    foot = a + u[..., None] * seg
-    best = np.argmin(np.sum((pts - foot) ** 2, axis=2), axis=1)
+    pair_p, pair_s = _near_segments(a, seg, pts)
+    # The exact foot and squared distance of the kept (point, segment) pairs; the others read +inf
+    # (they are certainly farther than the nearest segment), so argmin (first of ties) is unchanged.
+    u = np.clip(np.sum((pts[pair_p] - a[pair_s]) * seg[pair_s], axis=1) / length2[pair_s], 0.0, 1.0)
+    foot = a[pair_s] + u[:, None] * seg[pair_s]
+    dist2 = np.full((len(pts), len(a)), np.inf)
+    dist2[pair_p, pair_s] = np.sum((pts[pair_p] - foot) ** 2, axis=1)
+    u_all = np.zeros((len(pts), len(a)))
+    u_all[pair_p, pair_s] = u
+    best = np.argmin(dist2, axis=1)
     # the simulator's arc length is the path index times PATH_SPACING_M (see traffic.positions)
-    s = (lo + best + u[np.arange(len(best)), best]) * PATH_SPACING_M
+    s = (lo + best + u_all[np.arange(len(best)), best]) * PATH_SPACING_M
     return s.reshape(xy_m.shape[:-1])
+
+
+_BLOCK_SEGMENTS = 16
+
+
+def _near_segments(a: NDArrayFloat, seg: NDArrayFloat, pts: NDArrayFloat) -> tuple[NDArrayInt, NDArrayInt]:
+    """(point, segment) index pairs that may hold each point's nearest segment (a superset of it).
+
+    Segments are grouped in blocks of `_BLOCK_SEGMENTS` with their bounding boxes; a block is kept
+    for a point when its box is within the point's distance to the nearest vertex of the closest
+    block, padded for rounding (a segment lies in its block's box, so a dropped block is farther).
+    """
+    n_seg = len(a)
+    n_block = -(-n_seg // _BLOCK_SEGMENTS)
+    ends = np.concatenate([a, a[-1:] + seg[-1:]])  # the K vertices of the stretch
+    start = np.arange(n_block) * _BLOCK_SEGMENTS
+    stop = np.minimum(start + _BLOCK_SEGMENTS, n_seg) + 1  # vertex range of each block
+    low = np.stack([ends[i:j].min(axis=0) for i, j in zip(start, stop, strict=True)])
+    high = np.stack([ends[i:j].max(axis=0) for i, j in zip(start, stop, strict=True)])
+    out = np.maximum(np.maximum(low[None] - pts[:, None], pts[:, None] - high[None]), 0.0)
+    lower2 = np.sum(out**2, axis=2)  # (M, blocks) squared distance to each block's box
+    first = np.argmin(lower2, axis=1)
+    # the nearest vertex of the closest box's block bounds the distance to the nearest segment
+    vertex = np.minimum(start[first][:, None] + np.arange(_BLOCK_SEGMENTS + 1), n_seg)
+    upper2 = np.min(np.sum((ends[vertex] - pts[:, None]) ** 2, axis=2), axis=1)
+    keep = lower2 <= upper2[:, None] * (1.0 + 1e-9) + 1e-9
+    pair_p, pair_b = np.nonzero(keep)
+    offsets = np.arange(_BLOCK_SEGMENTS)
+    seg_idx = start[pair_b][:, None] + offsets[None]
+    ok = seg_idx < n_seg
+    return np.broadcast_to(pair_p[:, None], seg_idx.shape)[ok], seg_idx[ok]
