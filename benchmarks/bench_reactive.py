@@ -8,12 +8,15 @@ timed under IDM log replay). Per scenario, in one process, best of `--repeats`:
 - rest: what one scenario-run costs without reactive outcomes: candidates, recorded outcomes (every
   footprint scale, horizon and clearance reading), `score_and_decide` at every study setting with
   constant-velocity-family forecasts, and the Arrow rows of both;
-- reactive: the rollout of every candidate (each rule), reactive outcomes at every footprint scale,
-  horizon and reading, and their Arrow rows (outcomes and deviating paths).
+- reactive: the rollout of every candidate (each rule; the synthetic world's rule reads the
+  scenario's state at t = 49 from beside the world on every call, as an ingest does once per
+  scenario), reactive outcomes at every footprint scale, horizon and reading, and their Arrow rows
+  (outcomes and deviating paths).
 
 The target: reactive adds at most the rest, i.e. (rest + reactive) / rest <= 2. Reactive outcomes are
 per scenario and shared by every run, so a study of R runs pays reactive / R per scenario-run; both
-ratios are printed.
+ratios are printed. This "rest" is the planner's work only; `bench_reactive_whole.py` measures the
+same ratio against a whole evaluation (forecast reading, metrics, writes and marts included).
 """
 
 from __future__ import annotations
@@ -111,7 +114,7 @@ def main() -> None:
             "idm_log_replay": lambda sc, xy, h: idm_log_replay(sc, xy, h, config=config)
         }
         if is_synthetic_world(root):
-            world = SyntheticRollouts(root)
+            world = SyntheticRollouts(root, cache_size=0)  # every call reads the state at t = 49, as ingest does once
             rules["synthetic_world"] = world.reactive_traffic
         report(scenarios, rules, config, args.repeats)
 

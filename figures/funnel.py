@@ -10,7 +10,7 @@ import altair as alt
 import duckdb
 import polars as pl
 
-from figures.query import require_columns, run_figure_query
+from figures.query import column_range, require_columns, run_figure_query
 from figures.style import configure, tau_label
 
 COLUMNS = ("tau_m", "stage_index", "stage", "n", "n_routes", "fraction")
@@ -34,7 +34,7 @@ def funnel_chart(stages: pl.DataFrame) -> alt.FacetChart:
         pl.col("tau_m").map_elements(tau_label, return_dtype=pl.String).alias("panel"),
         pl.format("{} ({}%)", pl.col("n"), (100 * pl.col("fraction")).round(1)).alias("label"),
     )
-    max_n = float(data["n"].max())
+    max_n = column_range(data, "n", "funnel")[1]
     order = data.sort("stage_index")["stage"].unique(maintain_order=True).to_list()
     base = alt.Chart().encode(
         y=alt.Y("stage:N", sort=order, title=None, axis=alt.Axis(labelLimit=260)),
@@ -47,7 +47,7 @@ def funnel_chart(stages: pl.DataFrame) -> alt.FacetChart:
     )
     text = base.mark_text(align="left", dx=4, fontSize=12).encode(text="label:N")
     panels = [tau_label(t) for t in sorted(set(data["tau_m"]))]
-    n_runs = int(data["n_runs"].max()) if "n_runs" in data.columns else None
+    n_runs = int(column_range(data, "n_runs", "funnel")[1]) if "n_runs" in data.columns else None
     pooled = f"pooled over {n_runs} runs" if n_runs else "pooled over runs"
     chart = (
         alt.layer(bars, text)

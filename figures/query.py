@@ -90,6 +90,18 @@ def require_columns(frame: pl.DataFrame, columns: tuple[str, ...], chart: str) -
         raise ValueError(f"{chart}: frame lacks columns {missing}; has {frame.columns}")
 
 
+def column_range(frame: pl.DataFrame, column: str, chart: str) -> tuple[float, float]:
+    """(min, max) of a numeric column as floats; a ValueError naming the chart when it has no value.
+
+    Polars types `Series.min()` as any Python literal or None; the charts need two numbers.
+    """
+    values = frame[column].cast(pl.Float64)
+    lo, hi = values.min(), values.max()
+    if not isinstance(lo, float) or not isinstance(hi, float):
+        raise ValueError(f"{chart}: column {column} has no values")
+    return lo, hi
+
+
 def study_data_note(con: duckdb.DuckDBPyConnection) -> str:
     """'(synthetic world)' when the warehouse's runs read anything but an AV2 root, else ''."""
     sources = run_figure_query(con, "data_sources")["data_source"].to_list()

@@ -30,7 +30,9 @@ def spec_vl_version(spec: dict[str, Any]) -> str:
 @cache
 def javascript_bundle(vl_version: str) -> str:
     """Vega, Vega-Lite and vega-embed in one script (about 0.9 MB), for offline HTML."""
-    return vlc.javascript_bundle(vl_version=vl_version)
+    # the stub makes `snippet` required; the function's signature is (snippet=None, vl_version=None),
+    # and without a snippet the bundle puts vegaEmbed, vegaLite and vega on `window`
+    return vlc.javascript_bundle(vl_version=vl_version)  # type: ignore[call-arg]
 
 
 def render_svg(spec: dict[str, Any]) -> str:

@@ -19,7 +19,7 @@ import altair as alt
 import duckdb
 import polars as pl
 
-from figures.query import require_columns, run_figure_query, run_scenario_run_query
+from figures.query import column_range, require_columns, run_figure_query, run_scenario_run_query
 from figures.style import ARM_COLORS, configure, run_label
 from records.choices import Arm
 
@@ -111,12 +111,13 @@ def query_decision_changes(
 
 def square_domain_m(*frames: pl.DataFrame, pad_m: float = PAD_M) -> tuple[list[float], list[float]]:
     """X and y domains of equal span around the points of `frames`, so one metre is one length on both."""
-    xs = pl.concat([f.select(pl.col("x_m").cast(pl.Float64)) for f in frames if f.height])["x_m"]
-    ys = pl.concat([f.select(pl.col("y_m").cast(pl.Float64)) for f in frames if f.height])["y_m"]
-    if xs.len() == 0:
+    drawn = [f.select(pl.col("x_m", "y_m").cast(pl.Float64)) for f in frames if f.height]
+    if not drawn:
         raise ValueError("scenario viewer: nothing to draw (no candidate or forecast points)")
-    cx, cy = (xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2
-    half = max(xs.max() - xs.min(), ys.max() - ys.min()) / 2 + pad_m
+    points = pl.concat(drawn)
+    (x0, x1), (y0, y1) = (column_range(points, c, "scenario viewer") for c in ("x_m", "y_m"))
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    half = max(x1 - x0, y1 - y0) / 2 + pad_m
     return [cx - half, cx + half], [cy - half, cy + half]
 
 
@@ -211,7 +212,8 @@ def _panel(change: DecisionChange, arm: Arm, x_dom: list[float], y_dom: list[flo
         "joint": "Learned joint: w_m(c) at the joint's selection",
         "control": "Product control: w_m(c) at the control's selection",
     }[arm]
-    return alt.layer(lanes, traffic, now, av, others, selected).properties(
+    # LayerChart, not alt.layer: no layer has a facet channel, and alt.layer is typed as maybe a FacetChart
+    return alt.LayerChart(layer=[lanes, traffic, now, av, others, selected]).properties(
         width=PANEL_PX, height=PANEL_PX, title=title
     )
 
@@ -258,7 +260,7 @@ def _traffic_panel(change: DecisionChange, x_dom: list[float], y_dom: list[float
         if n_reactive
         else "Traffic: recorded (no actor reacts differently to either selection)"
     )
-    return alt.layer(lanes, recorded, reactive, selected).properties(
+    return alt.LayerChart(layer=[lanes, recorded, reactive, selected]).properties(
         width=PANEL_PX, height=PANEL_PX, title=title
     )
 

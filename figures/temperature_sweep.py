@@ -108,7 +108,8 @@ def regret_panel(regret: pl.DataFrame) -> alt.LayerChart:
         else []
     )
     note = f"bars: {' / '.join(methods)} 95% intervals" if has_intervals else "no intervals in the warehouse"
-    return alt.layer(*layers).properties(
+    # LayerChart, not alt.layer: no layer has a facet channel, and alt.layer is typed as maybe a FacetChart
+    return alt.LayerChart(layer=layers).properties(
         width=PANEL_WIDTH_PX,
         height=PANEL_HEIGHT_PX,
         title=alt.TitleParams("Regret contrast", subtitle=[note]),
@@ -135,7 +136,7 @@ def neff_panel(neff: pl.DataFrame) -> alt.LayerChart:
         detail="training:N",
         tooltip=["forecast:N", "training:N", "tau_m:Q", alt.Tooltip("neff:Q", format=".2f")],
     )
-    return alt.layer(lines, points).properties(
+    return alt.LayerChart(layer=[lines, points]).properties(
         width=PANEL_WIDTH_PX,
         height=PANEL_HEIGHT_PX,
         title=alt.TitleParams(

@@ -37,13 +37,30 @@ REACTIVE_PATH_TOLERANCE_M = 0.1
 
 
 class ForecastMetrics(Protocol):
-    """Any per-scenario metrics record with these fields (e.g. models' metric result)."""
+    """Any per-scenario metrics record with these fields (e.g. models' metric result, a frozen dataclass).
 
-    top1_ade_m: float
-    min_ade_m: float
-    miss_rate: float
-    diversity_m: float
-    separated_modes: float
+    Read-only properties, so a frozen record satisfies it (a plain attribute would ask it to be settable).
+    """
+
+    @property
+    def top1_ade_m(self) -> float:
+        """Top-1 ADE (m): the most probable mode's."""
+
+    @property
+    def min_ade_m(self) -> float:
+        """The lowest ADE over the modes (minADE, m)."""
+
+    @property
+    def miss_rate(self) -> float:
+        """Share of agents whose top-1 endpoint misses by more than 2 m."""
+
+    @property
+    def diversity_m(self) -> float:
+        """Probability-weighted RMS spread of the mode endpoints (m)."""
+
+    @property
+    def separated_modes(self) -> float:
+        """Modes whose endpoints lie at least 2 m apart (greedy count)."""
 
 
 def _strings(values: Iterable[str] | np.ndarray) -> pa.Array:
@@ -243,9 +260,12 @@ def candidate_rows(scenario: Scenario, candidates: CandidateSet) -> pa.Table:
 
 
 def recorded_outcome_rows(
-    scenario: Scenario, candidates: CandidateSet, outcomes: RecordedOutcomes
+    scenario: Scenario, candidates: CandidateSet, outcomes: RecordedOutcomes | ReactiveOutcomes
 ) -> pa.Table:
-    """`recorded_outcomes` rows: the (S, H, C) outcome arrays flattened, candidate fastest."""
+    """`recorded_outcomes` rows: the (S, H, C) outcome arrays flattened, candidate fastest.
+
+    Reactive outcomes hold the same arrays and keys (`reactive_outcome_rows` adds their rule).
+    """
     s, h, c = np.shape(outcomes.cost)
     ids = np.asarray(candidates.candidate_ids, dtype=object)
     return pa.table(

@@ -146,7 +146,7 @@ def read_forecast_rows(path: Path | str, index_column: str) -> ForecastRows:
             )
     if np.any(probability < 0):
         raise ForecastFileError(path, f"column probability: {int((probability < 0).sum())} negative value(s)")
-    keys = pl.from_arrow(table.select(["scenario_id", index_column, "track_id"]))
+    keys = pl.DataFrame(table.select(["scenario_id", index_column, "track_id"]))
     duplicated = keys.filter(keys.is_duplicated())
     if duplicated.height:
         first = duplicated.row(0)

@@ -287,6 +287,7 @@ def sat_separation_near_m(
     scales: Sequence[float] | NDArrayFloat,
     cutoff_m: float,
     window_steps: int = 10,
+    pairs: NDArrayBool | None = None,
 ) -> npt.NDArray[np.floating]:
     """Like `sat_separation_m`, but pairs certainly separated by more than `cutoff_m` read +inf.
 
@@ -294,6 +295,7 @@ def sat_separation_near_m(
     whose center bounds, grown by sqrt(2) (bounding radii at the largest scale + cutoff), do not
     touch is skipped; the test runs on the remaining (pair, window) blocks only, gathered as whole
     windows of contiguous steps (the same arithmetic as `sat_separation_m`, so the same values).
+    `pairs` (Na, Nb), when given, says which pairs are wanted at all; the others read +inf too.
     """
     if a.n_steps != b.n_steps:
         raise ValueError(f"box tracks differ in steps: {a.n_steps} vs {b.n_steps}")
@@ -319,6 +321,10 @@ def sat_separation_near_m(
     for lo, hi in ((bx0[None], ax1[:, None]), (ay0[:, None], by1[None]), (by0[None], ay1[:, None])):
         np.less_equal(lo, hi, out=scratch)
         np.logical_and(touch, scratch, out=touch)
+    if pairs is not None:
+        if np.shape(pairs) != (n_a, n_b):
+            raise ValueError(f"pairs must be ({n_a}, {n_b}), got {np.shape(pairs)}")
+        np.logical_and(touch, np.asarray(pairs, dtype=bool)[:, :, None], out=touch)
     out = np.full((len(scale_arr), n_a * n_b * n_win, window_steps), np.inf, dtype=dtype)
     i, j, w = np.nonzero(touch)
     if i.size:

@@ -229,7 +229,7 @@ class _Projection:
 _FAR_S_M, _FAR_D_M = -1e9, 1e9
 
 
-def _project(path: _Path, points_m: NDArrayFloat, reach_m: float, chunk: int = 4096) -> _Projection:
+def _project(path: _Path, points_m: NDArrayFloat, reach_m: float, chunk: int = 512) -> _Projection:
     """Nearest-segment projection of points (N, 2) onto the path polyline (ties: the first segment).
 
     Points outside the path's bounding box grown by `reach_m` are skipped: they read s = -1e9,
@@ -250,12 +250,11 @@ def _project(path: _Path, points_m: NDArrayFloat, reach_m: float, chunk: int = 4
         rel_x = p[:, None, 0] - a[None, :, 0]
         rel_y = p[:, None, 1] - a[None, :, 1]
         along = np.clip(rel_x * unit[:, 0] + rel_y * unit[:, 1], 0.0, seg_len)
-        across = rel_x * unit[:, 1] * -1.0 + rel_y * unit[:, 0]
         dist2 = (rel_x - along * unit[:, 0]) ** 2 + (rel_y - along * unit[:, 1]) ** 2
         best = np.argmin(dist2, axis=1)
         rows = np.arange(p.shape[0])
         s[index] = path.arc_m[best] + along[rows, best]
-        d[index] = across[rows, best]
+        d[index] = rel_x[rows, best] * unit[best, 1] * -1.0 + rel_y[rows, best] * unit[best, 0]
         c[index] = unit[best, 0]
         sn[index] = unit[best, 1]
     return _Projection(s, d, c, sn)
@@ -275,13 +274,14 @@ def _finite_velocity(points: NDArrayFloat, valid: NDArrayBool, start_velocity: N
 
 @dataclass(frozen=True)
 class _Seen:
-    """Agents j as seen from follower paths i at one step; every field broadcasts to (C, R, J)."""
+    """Agents j as seen from follower paths i; every field broadcasts to (..., R, J)."""
 
     s_m: NDArrayFloat  # arc position of j's center projected on i's path
     d_m: NDArrayFloat  # signed lateral offset from i's path
     cos: NDArrayFloat  # i's path tangent at the projection
     sin: NDArrayFloat
-    heading_rad: NDArrayFloat  # j's heading
+    cos_h: NDArrayFloat  # j's heading direction
+    sin_h: NDArrayFloat
     vel_x: NDArrayFloat  # j's velocity
     vel_y: NDArrayFloat
     valid: NDArrayBool  # j's box exists (and j is not i)
@@ -303,85 +303,143 @@ def _concat(parts: list[_Seen]) -> _Seen:
     return _Seen(**out)
 
 
-def _gaps(
-    seen: _Seen,
-    half_length_j: NDArrayFloat,
-    half_width_j: NDArrayFloat,
-    s_i: NDArrayFloat,
-    half_length_i: NDArrayFloat,
-    reach_i: NDArrayFloat,
-    cos_max: float,
-) -> tuple[NDArrayFloat, NDArrayBool]:
-    """Bumper gap along i's path (C, R, J) and whether j is on i's path ahead of i (heading not oncoming).
+@dataclass(frozen=True)
+class _Bodies:
+    """Box sizes of the agents j (J,) and corridors of the followers i (1, R, 1) that decide who leads."""
+
+    half_length_j: NDArrayFloat
+    half_width_j: NDArrayFloat
+    half_length_i: NDArrayFloat
+    reach_i: NDArrayFloat  # i's half width plus the lateral margin
+    cos_max: float  # cosine of the largest heading difference of a leader
+
+
+def _extent(seen: _Seen, bodies: _Bodies, columns: slice | NDArrayInt) -> tuple[NDArrayFloat, NDArrayBool]:
+    """Half extent of j along i's path, and whether j may lead i wherever i is (the rest of "ahead").
 
     j's box is projected on i's path direction: half extents |cos| l + |sin| w along it, |sin| l +
-    |cos| w across it; j is on the path when its offset is within its own across extent plus
-    `reach_i` (i's half width plus the margin).
+    |cos| w across it; j may lead when its box exists, its offset is within its own across extent
+    plus i's reach and its heading is not oncoming. `columns` picks j's box sizes.
     """
-    cos_rel = np.cos(seen.heading_rad) * seen.cos + np.sin(seen.heading_rad) * seen.sin
-    sin_rel = np.sin(seen.heading_rad) * seen.cos - np.cos(seen.heading_rad) * seen.sin
-    along = half_length_j * np.abs(cos_rel) + half_width_j * np.abs(sin_rel)
-    across = half_length_j * np.abs(sin_rel) + half_width_j * np.abs(cos_rel)
-    gap: NDArrayFloat = seen.s_m - s_i - half_length_i - along
-    ahead: NDArrayBool = (
-        seen.valid & (seen.s_m > s_i) & (np.abs(seen.d_m) <= across + reach_i) & (cos_rel >= cos_max)
+    half_length, half_width = bodies.half_length_j[columns], bodies.half_width_j[columns]
+    cos_rel = seen.cos_h * seen.cos + seen.sin_h * seen.sin
+    sin_rel = seen.sin_h * seen.cos - seen.cos_h * seen.sin
+    abs_cos, abs_sin = np.abs(cos_rel), np.abs(sin_rel)
+    along: NDArrayFloat = half_length * abs_cos + half_width * abs_sin
+    across = half_length * abs_sin + half_width * abs_cos
+    fits: NDArrayBool = (
+        seen.valid & (np.abs(seen.d_m) <= across + bodies.reach_i) & (cos_rel >= bodies.cos_max)
     )
+    return along, fits
+
+
+def _gap_ahead(
+    s_j: NDArrayFloat, along: NDArrayFloat, fits: NDArrayBool, s_i: NDArrayFloat, bodies: _Bodies
+) -> tuple[NDArrayFloat, NDArrayBool]:
+    """Bumper gap along i's path and whether j is on i's path ahead of i (at any distance)."""
+    gap: NDArrayFloat = s_j - s_i - bodies.half_length_i - along
+    ahead: NDArrayBool = fits & (s_j > s_i)
     return gap, ahead
 
 
 @dataclass(frozen=True)
-class _Knots:
-    """The reactive vehicles' knots projected on every follower path, padded to K knots: (R_i, R_j, K)."""
+class _Steps:
+    """Every agent j seen from every follower path i at every step m: fields (61, C, R, J).
 
-    arc_m: list[NDArrayFloat]  # per j, its own knot arcs (unpadded)
-    heading_rad: list[NDArrayFloat]  # per j, its own knot headings
+    The AV and log-replay columns do not depend on the rollout and are filled for all steps at
+    once; the reactive columns (the last R) are filled step by step as the rollout reaches them.
+    """
+
     s_m: NDArrayFloat
-    d_m: NDArrayFloat
-    cos: NDArrayFloat
-    sin: NDArrayFloat
+    along_m: NDArrayFloat  # j's half extent along i's path
+    fits: NDArrayBool  # j may lead i (see `_extent`)
+    moving: NDArrayBool  # j is faster than the moving speed
+    speed_along_mps: NDArrayFloat  # j's velocity along i's path
+
+    @classmethod
+    def empty(cls, shape: tuple[int, int, int, int]) -> _Steps:
+        """Tables of shape (61, C, R, J) where no agent fits until filled."""
+        return cls(*(np.zeros(shape, dtype=d) for d in (float, float, bool, bool, float)))
+
+    def put(
+        self, m: int | slice, columns: slice, seen: _Seen, bodies: _Bodies, moving_speed_mps: float
+    ) -> None:
+        """Fill steps m of the agent columns `columns` with `seen` (computed at its own, smaller shape)."""
+        along, fits = _extent(seen, bodies, columns)
+        where = (m, Ellipsis, columns)
+        self.s_m[where] = seen.s_m
+        self.along_m[where] = along
+        self.fits[where] = fits
+        self.moving[where] = np.hypot(seen.vel_x, seen.vel_y) > moving_speed_mps
+        self.speed_along_mps[where] = seen.vel_x * seen.cos + seen.vel_y * seen.sin
+
+
+@dataclass(frozen=True)
+class _Knots:
+    """The reactive vehicles' knots with their projections on every follower path, padded to K knots."""
+
+    arc_m: NDArrayFloat  # (R_j, K) each vehicle's knot arcs, padded with +inf
+    last: NDArrayInt  # (R_j,) index of its last segment
+    table: NDArrayFloat  # (R_j, K, 2 + 4 R_i) per knot: arc, heading, then s, d, cos, sin on each path i
+
+    @classmethod
+    def of(cls, paths: list[_Path], projected: tuple[NDArrayFloat, ...]) -> _Knots:
+        """Knots of the paths; `projected` holds s, d, cos, sin (R_i, R_j, K) of the padded knots."""
+        n_paths, n_knots = len(paths), projected[0].shape[-1]
+        arc = _pad_stack([p.arc_m for p in paths], np.inf)
+        heading = _pad_stack([p.heading_rad for p in paths])
+        on_paths = np.stack(projected, axis=-1).transpose(1, 2, 0, 3).reshape(n_paths, n_knots, 4 * n_paths)
+        table = np.concatenate([arc[..., None], heading[..., None], on_paths], axis=-1)
+        return cls(arc, np.array([len(p.arc_m) - 2 for p in paths]), table)
 
     def at(
         self, s_j: NDArrayFloat
     ) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat]:
         """s, d, cos, sin (B, R_i, R_j) and own heading (B, R_j) of vehicles j at arc positions s_j (B, R_j).
 
-        A vehicle lies on its own polyline, so its projection is interpolated linearly between the
-        projections of the two knots around it (exact at a knot).
+        A vehicle lies on its own polyline, so its heading and projections are interpolated linearly
+        between those of the two knots around it (exact at a knot). The knot below s_j is the one
+        before the first knot beyond it (`searchsorted` on all rows at once; the +inf padding is beyond).
         """
         n_b, n_j = s_j.shape
-        index = np.empty((n_b, n_j), dtype=np.int64)
-        frac = np.empty((n_b, n_j))
-        heading = np.empty((n_b, n_j))
-        for j, (arc, hdg) in enumerate(zip(self.arc_m, self.heading_rad, strict=True)):
-            k = np.clip(np.searchsorted(arc, s_j[:, j], side="right") - 1, 0, len(arc) - 2)
-            f = (s_j[:, j] - arc[k]) / (arc[k + 1] - arc[k])
-            index[:, j], frac[:, j] = k, f
-            heading[:, j] = (1.0 - f) * hdg[k] + f * hdg[k + 1]
-        rows = np.arange(self.s_m.shape[0])[None, :, None]
-        cols = np.arange(n_j)[None, None, :]
-        k0, k1, f3 = index[:, None, :], index[:, None, :] + 1, frac[:, None, :]
-
-        def lerp(table: NDArrayFloat) -> NDArrayFloat:
-            out: NDArrayFloat = (1.0 - f3) * table[rows, cols, k0] + f3 * table[rows, cols, k1]
-            return out
-
-        c, sn = lerp(self.cos), lerp(self.sin)
+        beyond = np.argmax(self.arc_m > s_j[..., None], axis=-1)
+        k0 = np.minimum(np.maximum(beyond - 1, 0), self.last)
+        j = np.arange(n_j)
+        knot0, knot1 = self.table[j, k0], self.table[j, k0 + 1]  # (B, R_j, 2 + 4 R_i)
+        f = ((s_j - knot0[..., 0]) / (knot1[..., 0] - knot0[..., 0]))[..., None]
+        lerp = (1.0 - f) * knot0[..., 1:] + f * knot1[..., 1:]
+        on_paths = lerp[..., 1:].reshape(n_b, n_j, n_j, 4).transpose(0, 2, 1, 3)  # (B, R_i, R_j, 4)
+        c, sn = on_paths[..., 2], on_paths[..., 3]
         norm = np.hypot(c, sn)
-        return lerp(self.s_m), lerp(self.d_m), c / norm, sn / norm, heading
+        return on_paths[..., 0], on_paths[..., 1], c / norm, sn / norm, lerp[..., 0]
 
 
-def _pick(nearest: NDArrayInt, values: NDArrayFloat) -> NDArrayFloat:
-    """Pick values (broadcast to (C, R, J)) at the agent index nearest (C, R, 1): (C, R)."""
-    full = np.broadcast_to(values, nearest.shape[:2] + (np.shape(values)[-1],))
-    picked: NDArrayFloat = np.take_along_axis(full, nearest, axis=2)[..., 0]
-    return picked
+def _pad_stack(rows: list[NDArrayFloat], fill: float | None = None) -> NDArrayFloat:
+    """Arrays of different lengths stacked, padded to the longest with `fill` (None: their last row)."""
+    out = np.empty((len(rows), max(len(r) for r in rows), *rows[0].shape[1:]))
+    for k, row in enumerate(rows):
+        out[k, : len(row)] = row
+        out[k, len(row) :] = row[-1] if fill is None else fill
+    return out
 
 
-def _stack_projection(projs: list[_Projection], shape: tuple[int, ...]) -> tuple[NDArrayFloat, ...]:
-    """s, d, cos, sin of per-follower projections stacked to (R, *shape)."""
-    return tuple(
-        np.stack([getattr(p, f).reshape(shape) for p in projs]) for f in ("s_m", "d_m", "cos", "sin")
-    )
+def _project_on_paths(
+    paths: list[_Path], point_sets: list[NDArrayFloat], reach_m: float
+) -> list[tuple[NDArrayFloat, ...]]:
+    """s, d, cos, sin (R, *shape) of each set of points (*shape, 2) projected on every path.
+
+    The sets are projected together (one `_project` call per path) and split afterwards.
+    """
+    shapes = [points.shape[:-1] for points in point_sets]
+    sizes = [int(np.prod(shape)) for shape in shapes]
+    flat = np.concatenate([points.reshape(-1, 2) for points in point_sets])
+    projs = [_project(path, flat, reach_m) for path in paths]
+    stacked = [np.stack([getattr(p, f) for p in projs]) for f in ("s_m", "d_m", "cos", "sin")]
+    bounds = np.cumsum([0, *sizes])
+    return [
+        tuple(field[:, lo:hi].reshape((len(paths), *shape)) for field in stacked)
+        for lo, hi, shape in zip(bounds[:-1], bounds[1:], shapes, strict=True)
+    ]
 
 
 def _simulate(
@@ -428,25 +486,17 @@ def _simulate(
     )
     log_v = _finite_velocity(log_xy, log_valid, scenario.history_velocity_mps[agents, CURRENT_STEP])
     # Everything projected on every follower path once.
-    n_knots = max(len(p.arc_m) for p in paths)
-    knot_xy = np.stack([np.pad(p.xy_m, ((0, n_knots - len(p.arc_m)), (0, 0)), mode="edge") for p in paths])
+    knot_xy = _pad_stack([p.xy_m for p in paths])
     # Reach: the widest path corridor (largest box diagonal + follower half width + margin), plus the
     # longest logged knot spacing, so both knots around any reactive vehicle on a path are projected.
     spacing = max(float(np.diff(p.arc_m[:-1]).max(initial=0.0)) for p in paths)
     reach = float(
         np.hypot(half_length_j, half_width_j).max() + 0.5 * width_m.max() + params.lateral_margin_m + spacing
     )
-    cand_s, cand_d, cand_c, cand_sn = _stack_projection(
-        [_project(p, cand_xy.reshape(-1, 2), reach) for p in paths], (n_cand, n_time)
+    (cand_s, cand_d, cand_c, cand_sn), (log_s, log_d, log_c, log_sn), knot_projected = _project_on_paths(
+        paths, [cand_xy, log_xy, knot_xy], reach
     )
-    log_s, log_d, log_c, log_sn = _stack_projection(
-        [_project(p, log_xy.reshape(-1, 2), reach) for p in paths], (1 + n_replay, n_time)
-    )
-    knots = _Knots(
-        [p.arc_m for p in paths],
-        [p.heading_rad for p in paths],
-        *_stack_projection([_project(p, knot_xy.reshape(-1, 2), reach) for p in paths], (n_react, n_knots)),
-    )
+    knots = _Knots.of(paths, knot_projected)
     follower_agents = 1 + followers
     react_valid = np.concatenate(
         [scenario.history_valid[follower_agents, CURRENT_STEP, None], scenario.future_valid[follower_agents]],
@@ -461,11 +511,15 @@ def _simulate(
     v0 = np.maximum(
         params.desired_speed_floor_mps, np.maximum(observed_speed, np.diff(s_log, axis=1).max(1) / STEP_S)
     )
-    not_self = np.ones((1, n_react, n_react), dtype=bool)
-    not_self[0, np.arange(n_react), np.arange(n_react)] = False
-    hl_i = (0.5 * length_m[followers])[None, :, None]
-    reach_i = (0.5 * width_m[followers])[None, :, None] + params.lateral_margin_m
-    cos_max = float(np.cos(params.max_heading_diff_rad))
+    not_self = ~np.eye(n_react, dtype=bool)
+    react_seen = react_valid.T[:, None, :] & not_self  # (61, R_i, R_j): j's box exists and j is not i
+    bodies = _Bodies(
+        half_length_j,
+        half_width_j,
+        (0.5 * length_m[followers])[None, :, None],
+        (0.5 * width_m[followers])[None, :, None] + params.lateral_margin_m,
+        float(np.cos(params.max_heading_diff_rad)),
+    )
     tracked = np.r_[0, 1 + n_replay + np.arange(n_react)]  # agents that can deviate: the AV, reactive ones
 
     # The AV and the reactive vehicles where the log had them, seen from the follower's logged
@@ -478,7 +532,8 @@ def _simulate(
                 log_d[:, 0, :].T[:, :, None],
                 log_c[:, 0, :].T[:, :, None],
                 log_sn[:, 0, :].T[:, :, None],
-                log_h[0][:, None, None],
+                np.cos(log_h[0])[:, None, None],
+                np.sin(log_h[0])[:, None, None],
                 np.zeros((1, 1, 1)),
                 np.zeros((1, 1, 1)),
                 log_valid[0][:, None, None],
@@ -488,88 +543,75 @@ def _simulate(
                 l_d,
                 l_c,
                 l_sn,
-                l_h[:, None],
+                np.cos(l_h)[:, None],
+                np.sin(l_h)[:, None],
                 np.zeros((1, 1, 1)),
                 np.zeros((1, 1, 1)),
-                react_valid.T[:, None, :] & not_self,
+                react_seen,
             ),
         ]
     )
-    gap_log_all, was_ahead_all = _gaps(
-        logged,
-        half_length_j[tracked],
-        half_width_j[tracked],
-        s_log.T[:, :, None],
-        hl_i,
-        reach_i,
-        cos_max,
-    )  # (61, R, 1 + R)
+    along_log, fits_log = _extent(logged, bodies, tracked)
+    gap_log, was_ahead = _gap_ahead(logged.s_m, along_log, fits_log, s_log.T[:, :, None], bodies)
+    # Agents j that deviate as i's leader at step m: gap below `closer`, or ahead though not in the log.
+    n_agents = 1 + n_replay + n_react
+    closer = np.full((n_time, 1, n_react, n_agents), -np.inf)
+    closer[..., tracked] = (gap_log - params.deviation_tol_m)[:, None]
+    unseen = np.zeros((n_time, 1, n_react, n_agents), dtype=bool)
+    unseen[..., tracked] = ~was_ahead[:, None]
+    # The AV candidates and the log-replay actors at every m: they do not react.
+    steps = _Steps.empty((n_time, n_cand, n_react, n_agents))
+    av = _Seen(
+        cand_s.T[..., None],
+        cand_d.T[..., None],
+        cand_c.T[..., None],
+        cand_sn.T[..., None],
+        np.cos(cand_h).T[:, :, None, None],
+        np.sin(cand_h).T[:, :, None, None],
+        cand_v[:, :, 0].T[:, :, None, None],
+        cand_v[:, :, 1].T[:, :, None, None],
+        np.ones((1, 1, 1, 1), dtype=bool),
+    )
+    steps.put(slice(None), slice(0, 1), av, bodies, params.moving_speed_mps)
+    replaying = _Seen(
+        log_s[:, 1:].transpose(2, 0, 1)[:, None],
+        log_d[:, 1:].transpose(2, 0, 1)[:, None],
+        log_c[:, 1:].transpose(2, 0, 1)[:, None],
+        log_sn[:, 1:].transpose(2, 0, 1)[:, None],
+        np.cos(log_h[1:]).T[:, None, None],
+        np.sin(log_h[1:]).T[:, None, None],
+        log_v[1:, :, 0].T[:, None, None],
+        log_v[1:, :, 1].T[:, None, None],
+        log_valid[1:].T[:, None, None],
+    )
+    steps.put(slice(None), slice(1, 1 + n_replay), replaying, bodies, params.moving_speed_mps)
+    start = _first_step_off_log(steps, closer, unseen, s_log, bodies, params.lookahead_m)
+
     lag = np.zeros((n_cand, n_react, n_time))
     s = np.broadcast_to(s_log, (n_cand, n_react, n_time)).copy()
-    speed = np.broadcast_to(
-        np.linalg.norm(scenario.history_velocity_mps[follower_agents, CURRENT_STEP], axis=-1),
-        (n_cand, n_react),
-    ).copy()
-    for m in range(N_FUTURE_STEPS):
-        r_s, r_d, r_c, r_sn, r_h = knots.at(s[:, :, m])
-        now = _concat(
-            [
-                _Seen(
-                    cand_s[:, :, m].T[..., None],
-                    cand_d[:, :, m].T[..., None],
-                    cand_c[:, :, m].T[..., None],
-                    cand_sn[:, :, m].T[..., None],
-                    cand_h[:, None, m, None],
-                    cand_v[:, None, m, 0, None],
-                    cand_v[:, None, m, 1, None],
-                    np.ones((1, 1, 1), dtype=bool),
-                ),
-                _Seen(
-                    log_s[None, :, 1:, m],
-                    log_d[None, :, 1:, m],
-                    log_c[None, :, 1:, m],
-                    log_sn[None, :, 1:, m],
-                    log_h[None, None, 1:, m],
-                    log_v[None, None, 1:, m, 0],
-                    log_v[None, None, 1:, m, 1],
-                    log_valid[None, None, 1:, m],
-                ),
-                _Seen(
-                    r_s,
-                    r_d,
-                    r_c,
-                    r_sn,
-                    r_h[:, None],
-                    (speed * np.cos(r_h))[:, None],
-                    (speed * np.sin(r_h))[:, None],
-                    react_valid[None, None, :, m] & not_self,
-                ),
-            ]
-        )
-        s_i = s[:, :, m, None]
-        gap, ahead = _gaps(now, half_length_j, half_width_j, s_i, hl_i, reach_i, cos_max)
+    log_step = np.diff(s_log, axis=1)  # (R, 60)
+    start_speed = np.linalg.norm(scenario.history_velocity_mps[follower_agents, CURRENT_STEP], axis=-1)
+    speed = np.broadcast_to(log_step[:, start - 1] / STEP_S if start else start_speed, (n_cand, n_react))
+    rows, cols = np.arange(n_cand)[:, None], np.arange(n_react)[None, :]
+    # Reactive vehicles that can never be on another follower's path need not be placed on them.
+    bound = float((half_length_j + half_width_j).max() + bodies.reach_i.max()) + 1.0
+    alongside = not _never_alongside(knot_projected[1], bound)
+    for m in range(start, N_FUTURE_STEPS):
+        if alongside:
+            r_s, r_d, r_c, r_sn, r_h = knots.at(s[:, :, m])
+            cos_h, sin_h = np.cos(r_h)[:, None], np.sin(r_h)[:, None]
+            vel_x, vel_y = speed[:, None] * cos_h, speed[:, None] * sin_h
+            react = _Seen(r_s, r_d, r_c, r_sn, cos_h, sin_h, vel_x, vel_y, react_seen[m])
+            steps.put(m, slice(1 + n_replay, None), react, bodies, params.moving_speed_mps)
+        gap, ahead = _gap_ahead(steps.s_m[m], steps.along_m[m], steps.fits[m], s[:, :, m, None], bodies)
         ahead &= gap <= params.lookahead_m
-        gap_log, was_ahead = gap_log_all[m : m + 1], was_ahead_all[m : m + 1]
-        deviates = np.zeros(ahead.shape, dtype=bool)
-        deviates[..., tracked] = ahead[..., tracked] & (
-            ~was_ahead | (gap[..., tracked] < gap_log - params.deviation_tol_m)
-        )
-        moving = np.hypot(now.vel_x, now.vel_y) > params.moving_speed_mps
-        counts = deviates | ((lag[:, :, m, None] > params.deviation_tol_m) & moving)
+        deviates = ahead & (unseen[m] | (gap < closer[m]))
+        counts = deviates | ((lag[:, :, m, None] > params.deviation_tol_m) & steps.moving[m])
         # The leader is the nearest agent ahead; it shields those beyond it, and binds only if it counts.
         masked = np.where(ahead, gap, np.inf)
-        nearest = np.argmin(masked, axis=2)[..., None]
-        lead_gap = np.where(
-            np.take_along_axis(counts, nearest, axis=2)[..., 0],
-            np.take_along_axis(masked, nearest, axis=2)[..., 0],
-            np.inf,
-        )
-
-        lead_speed = np.maximum(
-            0.0,
-            _pick(nearest, now.vel_x) * _pick(nearest, now.cos)
-            + _pick(nearest, now.vel_y) * _pick(nearest, now.sin),
-        )
+        nearest = np.argmin(masked, axis=2)
+        lead_gap = np.where(counts[rows, cols, nearest], masked[rows, cols, nearest], np.inf)
+        lead_speed = np.maximum(0.0, steps.speed_along_mps[m][rows, cols, nearest])
         accel = idm_acceleration_mps2(
             speed,
             v0,
@@ -582,9 +624,39 @@ def _simulate(
             exponent=params.exponent,
         )
         idm_step = np.maximum(0.0, speed + STEP_S * np.maximum(accel, -params.max_brake_mps2)) * STEP_S
-        log_step = s_log[:, m + 1] - s_log[:, m]
-        step = np.where(np.isfinite(lead_gap), np.minimum(log_step, idm_step), log_step)
-        lag[:, :, m + 1] = lag[:, :, m] + (log_step - step)
+        step = np.where(np.isfinite(lead_gap), np.minimum(log_step[:, m], idm_step), log_step[:, m])
+        lag[:, :, m + 1] = lag[:, :, m] + (log_step[:, m] - step)
         s[:, :, m + 1] = s_log[:, m + 1] - lag[:, :, m + 1]
         speed = step / STEP_S
     return lag, s
+
+
+def _never_alongside(knot_d_m: NDArrayFloat, bound_m: float) -> bool:
+    """Whether no reactive vehicle j can be on another follower i's path, by its knots' offsets (R_i, R_j, K).
+
+    A vehicle's offset from a path is interpolated between those of the knots around it, so it stays
+    beyond `bound_m` (the largest across extent plus reach, plus 1 m for rounding) when every knot
+    of j lies beyond it on the same side of i's path. With one reactive vehicle this always holds.
+    """
+    d = knot_d_m[~np.eye(knot_d_m.shape[0], dtype=bool)]  # (pairs, K)
+    return bool(np.all(np.abs(d) > bound_m) and np.all(np.sign(d[:, 1:]) == np.sign(d[:, :-1])))
+
+
+def _first_step_off_log(
+    steps: _Steps,
+    closer: NDArrayFloat,
+    unseen: NDArrayBool,
+    s_log: NDArrayFloat,
+    bodies: _Bodies,
+    lookahead_m: float,
+) -> int:
+    """The first step at which the AV deviates as a leader of some follower still on its log.
+
+    Before it nobody lags and no reactive vehicle deviates (each is where its log is), so every
+    vehicle follows its log exactly and the rollout may start there (60: never).
+    """
+    s_i = s_log.T[:, None, :, None]
+    gap, ahead = _gap_ahead(steps.s_m[..., :1], steps.along_m[..., :1], steps.fits[..., :1], s_i, bodies)
+    deviates = ahead & (gap <= lookahead_m) & (unseen[..., :1] | (gap < closer[..., :1]))
+    hits = np.flatnonzero(deviates.any(axis=(1, 2, 3)))
+    return int(hits[0]) if hits.size else N_FUTURE_STEPS

@@ -69,19 +69,22 @@ def reactive_closest_separation_m(
     boxes = traffic_tracks(
         scenario, traffic.xy_m[:, :, :n_steps], traffic.heading_rad[:, :, :n_steps], valid, config
     )  # C * A tracks, candidate-major
-    # One call per group of G candidates against the group's traffic (each pair's separation is
-    # computed on its own, so the values equal per-candidate calls); candidate c's own traffic is
-    # the diagonal block. G bounds the (S, G, G A, T) result at about _GROUP_ELEMENTS values.
+    # One call per group of G candidates against the group's traffic, asking only for the pairs of
+    # a candidate and its own traffic (each pair's separation is computed on its own, so the values
+    # equal per-candidate calls): the diagonal block. G bounds the (S, G, G A, T) result at about
+    # _GROUP_ELEMENTS values.
     n_scales = len(footprint_scales)
     group = max(1, int(np.sqrt(_GROUP_ELEMENTS / (n_scales * n_actors * n_steps))))
     for lo in range(0, n_cand, group):
         hi = min(lo + group, n_cand)
+        own_traffic = np.kron(np.eye(hi - lo, dtype=bool), np.ones((1, n_actors), dtype=bool))  # (G, G A)
         sep = sat_separation_near_m(
             _rows(av, lo, hi),
             _rows(boxes, lo * n_actors, hi * n_actors),
             footprint_scales,
             config.clearance_margin_m,
-        )  # (S, G, G A, T)
+            pairs=own_traffic,
+        )  # (S, G, G A, T), +inf off candidate c's own traffic
         diag = np.arange(hi - lo)
         own = sep.reshape(n_scales, hi - lo, hi - lo, n_actors, n_steps)[:, diag, diag]  # (S, G, A, T)
         closest[:, lo:hi] = closest_separation_m(own, valid[lo:hi])

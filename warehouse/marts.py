@@ -11,9 +11,10 @@ mart instead (the dbt `ref`): the run-level rollups are re-aggregated per unit f
 scenario rows, which is cheap. Columns come from the view itself (`select *`), never from a list
 here, so a view that gains a column gets it in its mart.
 
-Assumption the restriction rests on (and `sql/queries/check_mart_*.sql` verifies): a row of a
-scenario-level mart (one with `run_id` and `scenario_id`) depends only on that run-scenario's facts
-and on dimensions; a row of a run-level mart (`run_id` without `scenario_id`) only on that run's.
+Assumption the restriction rests on (and `check_sql`, the template `sql/queries/check_mart.sql`
+filled per mart, verifies): a row of a scenario-level mart (one with `run_id` and `scenario_id`)
+depends only on that run-scenario's facts and on dimensions; a row of a run-level mart (`run_id`
+without `scenario_id`) only on that run's.
 
 `mart_definitions` (migration 010) records the digest of the view texts each mart was built from;
 `ensure_marts` (run by every writable `connect`) rebuilds a mart whose digest differs (a changed
@@ -23,10 +24,12 @@ view file, a new column, a warehouse from before the migration) from the view, r
 from __future__ import annotations
 
 import hashlib
+import re
 from collections.abc import Iterable, Mapping, Sequence
 
 import duckdb
 
+from sql import load_sql
 from warehouse.catalogue import TABLES
 from warehouse.errors import WarehouseError
 from warehouse.migrations import VIEW_ORDER, view_texts
@@ -37,7 +40,16 @@ from warehouse.restricted import restricted_ctes, sql_words, view_closure, view_
 # or coarser grain. The candidate-grain views (candidate_weight_pairs, candidate_weights,
 # candidate_concentration, candidate_costs) stay views: stored, they would be 20-100 times larger
 # than all the other marts together, and they are read only for one route at a time.
-MARTS = ("route_contrasts", "scenario_effects", "run_effects", "scenario_concentration", "run_concentration")
+# Each mart's grain, the columns that key one row of its view: the check query joins mart and view on
+# them (a key that repeats shows as unequal cells, so a wrong grain fails the check, not hides rows).
+MART_KEYS: Mapping[str, tuple[str, ...]] = {
+    "route_contrasts": ("run_id", "scenario_id", "route_id", "setting_id"),
+    "scenario_effects": ("run_id", "scenario_id", "setting_id"),
+    "run_effects": ("run_id", "setting_id"),
+    "scenario_concentration": ("run_id", "scenario_id", "setting_id"),
+    "run_concentration": ("run_id", "setting_id"),
+}
+MARTS = tuple(MART_KEYS)
 PREFIX = "mart_"
 # Fills run on one DuckDB thread: multi-threaded float sums add in a varying order, and a mart must
 # be the same bytes on every rebuild of the same facts (the check query allows only ulp-level
@@ -45,11 +57,32 @@ PREFIX = "mart_"
 FILL_THREADS = 1
 # Scenario ids per fill statement when a mart is rebuilt from the facts already stored.
 REBUILD_CHUNK = 64
+# The check query's template (`check_sql`) and its placeholders, `{{name}}`.
+CHECK_TEMPLATE = "queries/check_mart.sql"
+_PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
 
 
 def mart_name(view: str) -> str:
     """The table that stores `view`."""
     return PREFIX + view
+
+
+def check_sql(view: str) -> str:
+    """The query of the cells where mart `view` differs from its view (bind `$tolerance`).
+
+    One template, `sql/queries/check_mart.sql`, filled with the mart, the view and its grain
+    (`MART_KEYS`), so every mart is checked by the same comparison. Zero rows when they are equal.
+    """
+    if view not in MART_KEYS:
+        raise WarehouseError(f"{view!r} is no mart (warehouse.marts.MART_KEYS), so it has no check query")
+    fill = {"mart": mart_name(view), "view": view, "keys": ", ".join(MART_KEYS[view])}
+    template = load_sql(CHECK_TEMPLATE)
+    unknown = sorted(set(_PLACEHOLDER.findall(template)) - set(fill))
+    if unknown:
+        raise WarehouseError(
+            f"sql/{CHECK_TEMPLATE} has placeholders {unknown} that warehouse.marts does not fill"
+        )
+    return _PLACEHOLDER.sub(lambda m: fill[m.group(1)], template)
 
 
 def _check_marts(texts: Mapping[str, str]) -> None:

@@ -8,7 +8,7 @@ every view a query reads, transitively, becomes a CTE of its own file's text, an
 those texts read a CTE of the same name holding only the wanted keys, so DuckDB reads only those
 rows. The view texts are the same, so the rows are the same as long as a row keyed by (run,
 scenario) depends only on that scenario-run's facts and on dimensions: the assumption the marts
-rest on too (`warehouse.marts`), which `sql/queries/check_mart_*.sql` verifies.
+rest on too (`warehouse.marts`), which `warehouse.marts.check_sql` (`sql/queries/check_mart.sql`) verifies.
 """
 
 from __future__ import annotations

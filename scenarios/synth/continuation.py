@@ -29,6 +29,7 @@ from scenarios.synth.traffic import (
     CURRENT_STEP,
     N_FUTURE_STEPS,
     PATH_SPACING_M,
+    STEP_S,
     AgentPlan,
     SimResult,
     Tables,
@@ -62,13 +63,13 @@ def run_history(
     tables = build_tables(plans, network, rng, conflicts)
     state = dynamics.initial_state(tables)
     choices = dec.draw(tables, state.s_m, state.v_mps, coupling, rng)
-    red = dynamics.reduction(tables)
+    const = dynamics.step_constants(tables)
     s_hist = np.empty((tables.n, CURRENT_STEP + 1))
     v_hist = np.empty((tables.n, CURRENT_STEP + 1))
     opened = np.zeros((1, len(tables.ci)), dtype=bool)
     for t in range(CURRENT_STEP):
         s_hist[:, t], v_hist[:, t] = state.s_m[0], state.v_mps[0]
-        state, gate = dynamics.step(tables, state, choices, red)
+        state, gate = dynamics.step(tables, state, choices, const)
         opened |= gate
     s_hist[:, CURRENT_STEP], v_hist[:, CURRENT_STEP] = state.s_m[0], state.v_mps[0]
     opened |= dynamics.gates(tables, state.s_m, state.v_mps)
@@ -96,14 +97,32 @@ def run_future(
     if av_s_m is not None and av_s_m.shape != (b, N_FUTURE_STEPS):
         raise ValueError(f"held AV arc lengths must be ({b}, {N_FUTURE_STEPS}), got {av_s_m.shape}")
     state = snapshot.state.repeat(b)
-    red = dynamics.reduction(tables)
+    const = dynamics.step_constants(tables)
+    short = None if av_s_m is None or not const.any_av_conflict else _held_stopping_short(snapshot, av_s_m)
     s_out = np.empty((b, tables.n, N_FUTURE_STEPS))
     v_out = np.empty((b, tables.n, N_FUTURE_STEPS))
     for k in range(N_FUTURE_STEPS):
         held = None if av_s_m is None else av_s_m[:, k]
-        state, _ = dynamics.step(tables, state, decisions, red, held)
+        state, _ = dynamics.step(tables, state, decisions, const, held, None if short is None else short[k])
         s_out[:, :, k], v_out[:, :, k] = state.s_m, state.v_mps
     return s_out, v_out
+
+
+def _held_stopping_short(snapshot: Snapshot, av_s_m: NDArrayFloat) -> NDArrayBool:
+    """(60, B, P) `dynamics.av_stopping_short` of the states at t = 49..108 of an AV held to `av_s_m` (B, 60).
+
+    The held AV's arc length, speed and last speed at every step are known before the rollout (the
+    speeds as `dynamics.step` sets them), so all steps are evaluated at once.
+    """
+    b = av_s_m.shape[0]
+    s_av = np.concatenate([np.repeat(snapshot.state.s_m[:, :1], b, axis=0), av_s_m[:, :-1]], axis=1)  # (B, 60)
+    v_av = np.empty_like(s_av)
+    v_av[:, 0] = snapshot.state.v_mps[0, 0]
+    v_av[:, 1:] = (av_s_m[:, :-1] - s_av[:, :-1]) / STEP_S
+    v_prev = np.empty_like(s_av)
+    v_prev[:, 0] = snapshot.state.av_v_prev_mps[0]
+    v_prev[:, 1:] = v_av[:, :-1]
+    return dynamics.stopping_short(snapshot.tables, s_av.T[..., None], v_av.T[..., None], v_prev.T[..., None])
 
 
 def av_component(tables: Tables) -> NDArrayBool:
@@ -184,18 +203,21 @@ def project_onto_path(
     a, seg = path_m[lo:hi], np.diff(path_m[lo : hi + 1], axis=0)  # segments a -> a + seg
     pts = xy_m.reshape(-1, 2)
     length2 = np.maximum(np.sum(seg**2, axis=1), 1e-12)
-    pair_p, pair_s = _near_segments(a, seg, pts)
-    # The exact foot and squared distance of the kept (point, segment) pairs; the others read +inf
-    # (they are certainly farther than the nearest segment), so argmin (first of ties) is unchanged.
-    u = np.clip(np.sum((pts[pair_p] - a[pair_s]) * seg[pair_s], axis=1) / length2[pair_s], 0.0, 1.0)
-    foot = a[pair_s] + u[:, None] * seg[pair_s]
-    dist2 = np.full((len(pts), len(a)), np.inf)
-    dist2[pair_p, pair_s] = np.sum((pts[pair_p] - foot) ** 2, axis=1)
-    u_all = np.zeros((len(pts), len(a)))
-    u_all[pair_p, pair_s] = u
-    best = np.argmin(dist2, axis=1)
+    pair_p, pair_s = _near_segments(a, seg, pts)  # sorted by point, then segment
+    # The exact foot and squared distance of the kept (point, segment) pairs only: the others are
+    # certainly farther than the nearest segment, so the first pair of least distance per point is
+    # the first-of-ties nearest segment over the whole stretch.
+    # (x and y apart: the same sums of two terms as over a last axis of 2, without its overhead)
+    px, py, ax, ay = pts[pair_p, 0], pts[pair_p, 1], a[pair_s, 0], a[pair_s, 1]
+    sx, sy = seg[pair_s, 0], seg[pair_s, 1]
+    u = np.minimum(np.maximum(((px - ax) * sx + (py - ay) * sy) / length2[pair_s], 0.0), 1.0)
+    dist2 = (px - (ax + u * sx)) ** 2 + (py - (ay + u * sy)) ** 2
+    starts = np.flatnonzero(np.r_[True, pair_p[1:] != pair_p[:-1]])
+    least = np.minimum.reduceat(dist2, starts)
+    is_least = np.flatnonzero(dist2 == np.repeat(least, np.diff(np.r_[starts, len(dist2)])))
+    first = is_least[np.r_[True, pair_p[is_least][1:] != pair_p[is_least][:-1]]]
     # the simulator's arc length is the path index times PATH_SPACING_M (see traffic.positions)
-    s = (lo + best + u_all[np.arange(len(best)), best]) * PATH_SPACING_M
+    s = (lo + pair_s[first] + u[first]) * PATH_SPACING_M
     return s.reshape(xy_m.shape[:-1])
 
 
@@ -214,14 +236,17 @@ def _near_segments(a: NDArrayFloat, seg: NDArrayFloat, pts: NDArrayFloat) -> tup
     ends = np.concatenate([a, a[-1:] + seg[-1:]])  # the K vertices of the stretch
     start = np.arange(n_block) * _BLOCK_SEGMENTS
     stop = np.minimum(start + _BLOCK_SEGMENTS, n_seg) + 1  # vertex range of each block
-    low = np.stack([ends[i:j].min(axis=0) for i, j in zip(start, stop, strict=True)])
-    high = np.stack([ends[i:j].max(axis=0) for i, j in zip(start, stop, strict=True)])
-    out = np.maximum(np.maximum(low[None] - pts[:, None], pts[:, None] - high[None]), 0.0)
-    lower2 = np.sum(out**2, axis=2)  # (M, blocks) squared distance to each block's box
+    last = ends[stop - 1]  # each block's last vertex, which it shares with the next block
+    low = np.minimum(np.minimum.reduceat(ends[:n_seg], start, axis=0), last)
+    high = np.maximum(np.maximum.reduceat(ends[:n_seg], start, axis=0), last)
+    px, py = pts[:, 0, None], pts[:, 1, None]
+    out_x = np.maximum(np.maximum(low[:, 0] - px, px - high[:, 0]), 0.0)
+    out_y = np.maximum(np.maximum(low[:, 1] - py, py - high[:, 1]), 0.0)
+    lower2 = out_x**2 + out_y**2  # (M, blocks) squared distance to each block's box
     first = np.argmin(lower2, axis=1)
     # the nearest vertex of the closest box's block bounds the distance to the nearest segment
     vertex = np.minimum(start[first][:, None] + np.arange(_BLOCK_SEGMENTS + 1), n_seg)
-    upper2 = np.min(np.sum((ends[vertex] - pts[:, None]) ** 2, axis=2), axis=1)
+    upper2 = np.min((ends[vertex, 0] - px) ** 2 + (ends[vertex, 1] - py) ** 2, axis=1)
     keep = lower2 <= upper2[:, None] * (1.0 + 1e-9) + 1e-9
     pair_p, pair_b = np.nonzero(keep)
     offsets = np.arange(_BLOCK_SEGMENTS)

@@ -40,6 +40,23 @@ def left_normals(polyline_m: NDArrayFloat) -> NDArrayFloat:
     return np.stack([-t[:, 1], t[:, 0]], axis=1)
 
 
+def left_normals_joined(polylines_m: list[NDArrayFloat]) -> NDArrayFloat:
+    """`left_normals` of each polyline (each >= 2 points), concatenated: one gradient for all of them.
+
+    Central differences inside each polyline are those of the concatenation; the two ends of each
+    are redone one-sided, so every value equals `left_normals` of its own polyline exactly.
+    """
+    joined = np.concatenate(polylines_m)
+    lengths = np.array([len(p) for p in polylines_m])
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    last = first + lengths - 1
+    d = np.gradient(joined, axis=0)
+    d[first] = joined[first + 1] - joined[first]
+    d[last] = joined[last] - joined[last - 1]
+    t = d / np.maximum(np.hypot(d[:, 0], d[:, 1])[:, None], 1e-9)
+    return np.stack([-t[:, 1], t[:, 0]], axis=1)
+
+
 def offset(polyline_m: NDArrayFloat, lateral_m: float) -> NDArrayFloat:
     """Shift a polyline sideways; positive `lateral_m` is to the left of travel."""
     return polyline_m + lateral_m * left_normals(polyline_m)

@@ -57,7 +57,7 @@ def record_tracks(
     sim: SimResult, is_vehicle: NDArrayBool, rng: np.random.Generator
 ) -> tuple[list[RecordedTrack], str]:
     """Cut each agent's ground truth into recorded tracks; returns (tracks, focal track id)."""
-    n = sim.xy_m.shape[0]
+    n = int(sim.xy_m.shape[0])
     distance_m = np.hypot(*(sim.xy_m - sim.xy_m[:1]).transpose(2, 0, 1))  # (N, T)
     in_range = distance_m < rng.uniform(*SENSOR_RANGE_M, n)[:, None]
     visible = in_range & sim.on_map

@@ -1,9 +1,11 @@
 """Continue a written synthetic scenario's own simulation from t = 49, at evaluation time.
 
 Evaluation reads AV2 files, not the generator; the world's manifest (`world.MANIFEST_NAME` at the
-root: generator version, seed, coupling, profile, each scenario id's partition and index) lets
-this module regenerate a scenario's scene, history and state at t = 49 deterministically, and check
-the regeneration against the files (the AV's pose at t = 49, the selected track ids).
+root: generator version, seed, coupling, profile, each scenario id's partition and index) names
+each scenario's state at t = 49, which the world writer keeps beside the files
+(`rollout_state`: `<root>/synth_state/<id>.npz`, read in ~2 ms) and which is regenerated
+deterministically where a world has none (~25 ms). Either is checked against the files (the AV's
+pose at t = 49, the selected track ids).
 
 - `SyntheticRollouts.reactive_traffic`: the AV held to each candidate (projected onto its planned
   path as arc lengths; lateral offsets of a few metres are not simulated), every other agent
@@ -33,8 +35,9 @@ from scenarios.errors import ScenarioError
 from scenarios.synth import continuation as cont
 from scenarios.synth import decisions as dec
 from scenarios.synth import observation
-from scenarios.synth.scene import Scene, compose_scene
-from scenarios.synth.traffic import CURRENT_STEP, positions
+from scenarios.synth.rollout_state import RolloutState, read_rollout_state, state_of, state_path
+from scenarios.synth.scene import compose_scene
+from scenarios.synth.traffic import CURRENT_STEP, poses, positions
 from scenarios.synth.world import GENERATOR_VERSION, MANIFEST_NAME, scenario_key, scenario_streams
 
 POSE_TOLERANCE_M = 0.01
@@ -88,96 +91,103 @@ def read_manifest(av2_root: Path) -> Manifest:
     return manifest
 
 
-@dataclass(frozen=True)
-class _Regenerated:
-    scene: Scene
-    snapshot: cont.Snapshot
-    world_choices: dec.Decisions  # the world's own future draw (batch 1)
-    agent_of_track: dict[str, int]
-    key: bytes
-
-
 class SyntheticRollouts:
     """Reactive rollouts and free continuations for the scenarios of one synthetic world."""
 
-    def __init__(self, av2_root: Path) -> None:
+    def __init__(self, av2_root: Path, cache_size: int = _CACHE_SIZE) -> None:
+        """`cache_size`: how many scenarios' states to keep in memory (0: read every time)."""
+        if cache_size < 0:
+            raise ValueError(f"cache_size must be >= 0, got {cache_size}")
         self.root = Path(av2_root)
         self.manifest = read_manifest(self.root)
-        self._cache: dict[str, _Regenerated] = {}
+        self.cache_size = cache_size
+        self._cache: dict[str, RolloutState] = {}
 
-    def _regenerate(self, scenario_id: str) -> _Regenerated:
-        if scenario_id in self._cache:
-            return self._cache[scenario_id]
+    def _key(self, scenario_id: str) -> bytes:
         m = self.manifest
         if scenario_id not in m.scenarios:
             raise ScenarioError(m.path, f"scenario {scenario_id!r} is not in the synthetic-world manifest")
+        partition, index = m.scenarios[scenario_id]
+        return scenario_key(m.seed, partition, index)
+
+    def start_state(self, scenario_id: str) -> RolloutState:
+        """The scenario's state at t = 49: read from beside the world, or regenerated where absent."""
+        if scenario_id in self._cache:
+            return self._cache[scenario_id]
+        key = self._key(scenario_id)
+        path = state_path(self.root, scenario_id)
+        state = read_rollout_state(path, key) if path.is_file() else self._regenerated(scenario_id)
+        if self.cache_size:
+            if len(self._cache) >= self.cache_size:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[scenario_id] = state
+        return state
+
+    def _regenerated(self, scenario_id: str) -> RolloutState:
+        """The state rebuilt from the manifest as the world writer built it (a world without state files)."""
+        m = self.manifest
         partition, index = m.scenarios[scenario_id]
         rng, future_rng = scenario_streams(m.seed, partition, index)
         scene = compose_scene(rng, m.profile)
         snapshot, choices, sim = cont.world_run(list(scene.plans), scene.network, m.coupling, rng, future_rng)
         tracks, _ = observation.record_tracks(sim, observation.focal_candidates(scene.plans), rng)
-        agent_of_track = {t.track_id: t.agent for t in tracks}
-        regen = _Regenerated(scene, snapshot, choices, agent_of_track, scenario_key(m.seed, partition, index))
-        if len(self._cache) >= _CACHE_SIZE:
-            self._cache.pop(next(iter(self._cache)))
-        self._cache[scenario_id] = regen
-        return regen
+        return state_of(scene, snapshot, choices, tracks)
 
     def world_future(self, scenario_id: str) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayBool]:
         """The world's own run of every agent, local frame: xy at t = 49 (N, 2), future (N, 60, 2), on map."""
-        regen = self._regenerate(scenario_id)
-        tables = regen.snapshot.tables
-        s_m, v_mps = cont.run_future(regen.snapshot, regen.world_choices)
+        start = self.start_state(scenario_id)
+        tables = start.snapshot.tables
+        s_m, v_mps = cont.run_future(start.snapshot, start.world_choices)
         xy, _, _ = positions(tables, s_m[0], v_mps[0])
         xy49, _, _ = positions(
-            tables, regen.snapshot.history_s_m[:, -1:], regen.snapshot.history_v_mps[:, -1:]
+            tables, start.snapshot.history_s_m[:, -1:], start.snapshot.history_v_mps[:, -1:]
         )
         return xy49[:, 0], xy, cont.on_map(tables, s_m[0])
 
-    def _checked(self, scenario: Scenario) -> tuple[_Regenerated, list[int], AVFrame, NDArrayFloat]:
-        """(regenerated world, agent of each traffic actor, AV frame, local->city rotation)."""
-        regen = self._regenerate(scenario.scenario_id)
-        scene = regen.scene
-        c, s = np.cos(scene.rotation_rad), np.sin(scene.rotation_rad)
+    def _checked(self, scenario: Scenario) -> tuple[RolloutState, list[int], AVFrame, NDArrayFloat]:
+        """(the state at t = 49, agent of each traffic actor, AV frame, local->city rotation)."""
+        start = self.start_state(scenario.scenario_id)
+        c, s = np.cos(start.rotation_rad), np.sin(start.rotation_rad)
         rot = np.array([[c, -s], [s, c]])
         frame = AVFrame(np.asarray(scenario.av_origin_city_m, float), float(scenario.av_heading_city_rad))
         xy49, _, _ = positions(
-            regen.snapshot.tables, regen.snapshot.history_s_m[:, -1:], regen.snapshot.history_v_mps[:, -1:]
+            start.snapshot.tables, start.snapshot.history_s_m[:, -1:], start.snapshot.history_v_mps[:, -1:]
         )
-        av_city = xy49[0, 0] @ rot.T + scene.translation_m
+        av_city = xy49[0, 0] @ rot.T + start.translation_m
         off_m = float(np.hypot(*(av_city - frame.origin_city_m)))
         if off_m > POSE_TOLERANCE_M:
             raise ScenarioError(
                 self.manifest.path,
-                f"scenario {scenario.scenario_id!r}: the regenerated AV "
+                f"scenario {scenario.scenario_id!r}: the simulated AV "
                 f"is {off_m:.3f} m from the file's AV at t = {CURRENT_STEP}; the manifest does "
-                "not describe these files",
+                "not describe these files (or the world's synth_state is stale)",
             )
-        missing = [t for t in scenario.track_ids[1:] if t not in regen.agent_of_track]
+        missing = [t for t in scenario.track_ids[1:] if t not in start.agent_of_track]
         if missing:
             raise ScenarioError(
                 self.manifest.path,
                 f"scenario {scenario.scenario_id!r}: track ids "
-                f"{missing[:3]} are not in the regenerated world",
+                f"{missing[:3]} are not in the simulated world",
             )
-        return regen, [regen.agent_of_track[t] for t in scenario.track_ids[1:]], frame, rot
+        return start, [start.agent_of_track[t] for t in scenario.track_ids[1:]], frame, rot
 
     def _to_av_frame(
         self,
-        regen: _Regenerated,
+        start: RolloutState,
         frame: AVFrame,
         rot: NDArrayFloat,
         s_m: NDArrayFloat,
         v_mps: NDArrayFloat,
         agents: list[int],
     ) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayBool]:
-        tables = regen.snapshot.tables
-        xy, heading, _ = positions(tables, s_m, v_mps)  # (B, N, F, 2), (B, N, F)
-        valid = cont.on_map(tables, s_m)
+        tables = start.snapshot.tables
         idx = np.asarray(agents, dtype=int)
-        xy_city = xy[:, idx] @ rot.T + regen.scene.translation_m
-        heading_av = wrap_angle_rad(heading[:, idx] + regen.scene.rotation_rad - frame.heading_city_rad)
-        return frame.points_to_av(xy_city), heading_av, valid[:, idx]
+        s_agents = s_m[:, idx]
+        xy, heading = poses(tables, s_agents, idx)  # (B, A, F, 2), (B, A, F)
+        valid = s_agents < tables.path_end_m[idx, None] - 0.01  # cont.on_map of these agents
+        xy_city = xy @ rot.T + start.translation_m
+        heading_av = wrap_angle_rad(heading + start.rotation_rad - frame.heading_city_rad)
+        return frame.points_to_av(xy_city), heading_av, valid
 
     def reactive_traffic(
         self, scenario: Scenario, av_xy_m: NDArrayFloat, av_heading_rad: NDArrayFloat
@@ -193,14 +203,18 @@ class SyntheticRollouts:
                 f"candidates must be (C, {N_FUTURE_STEPS}, 2) positions and (C, {N_FUTURE_STEPS}) "
                 f"headings, got {av_xy_m.shape} and {np.shape(av_heading_rad)}"
             )
-        regen, agents, frame, rot = self._checked(scenario)
-        snapshot = regen.snapshot
-        local = (frame.points_to_city(av_xy_m) - regen.scene.translation_m) @ rot
-        av_path = regen.scene.plans[0].path_m
+        start, agents, frame, rot = self._checked(scenario)
+        snapshot = start.snapshot
+        local = (frame.points_to_city(av_xy_m) - start.translation_m) @ rot
+        av_path = start.av_path_m
         av_s = cont.project_onto_path(av_path, local, float(snapshot.state.s_m[0, 0]))
-        s_m, v_mps = cont.run_future(snapshot, regen.world_choices.repeat(c), av_s)
-        xy, heading, valid = self._to_av_frame(regen, frame, rot, s_m, v_mps, agents)
-        return ReactiveTraffic("synthetic_world", xy, heading, valid)
+        # Candidates on routes that share their first stretch often hold the AV to the very same
+        # arc lengths; each continuation is computed on its own row, so one rollout serves them all.
+        held, inverse = np.unique(av_s, axis=0, return_inverse=True)
+        s_m, v_mps = cont.run_future(snapshot, start.world_choices.repeat(len(held)), held)
+        xy, heading, valid = self._to_av_frame(start, frame, rot, s_m, v_mps, agents)
+        rows = inverse.reshape(-1)
+        return ReactiveTraffic("synthetic_world", xy[rows], heading[rows], valid[rows])
 
     def free_futures(
         self, scenario: Scenario, n_draws: int, seed: int
@@ -212,9 +226,10 @@ class SyntheticRollouts:
         """
         if n_draws < 1 or seed < 0:
             raise ValueError(f"n_draws must be >= 1 and seed >= 0, got {n_draws} and {seed}")
-        regen, agents, frame, rot = self._checked(scenario)
-        words = np.frombuffer(hashlib.sha256(regen.key + b"/free").digest(), dtype=np.uint32)
+        start, agents, frame, rot = self._checked(scenario)
+        key = self._key(scenario.scenario_id)
+        words = np.frombuffer(hashlib.sha256(key + b"/free").digest(), dtype=np.uint32)
         rng = np.random.default_rng([int(seed), *words.tolist()])
-        choices = cont.future_decisions(regen.snapshot, self.manifest.coupling, rng, n_draws)
-        s_m, v_mps = cont.run_future(regen.snapshot, choices)
-        return self._to_av_frame(regen, frame, rot, s_m, v_mps, [0, *agents])
+        choices = cont.future_decisions(start.snapshot, self.manifest.coupling, rng, n_draws)
+        s_m, v_mps = cont.run_future(start.snapshot, choices)
+        return self._to_av_frame(start, frame, rot, s_m, v_mps, [0, *agents])

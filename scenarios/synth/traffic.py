@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from records.arrays import NDArrayBool, NDArrayFloat
+from records.arrays import NDArrayBool, NDArrayFloat, NDArrayInt
 from scenarios.synth import geometry as geo
 from scenarios.synth.roads import RoadNetwork
 
@@ -220,6 +220,24 @@ class Tables:
     v0_mps: NDArrayFloat
 
 
+def padded_paths(paths_m: list[NDArrayFloat]) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
+    """Agents' (K_i, 2) paths as (N, K, 2) padded with each last point, their left normals, their ends."""
+    n, k_max = len(paths_m), max(len(p) for p in paths_m)
+    paths = np.zeros((n, k_max, 2))
+    normals = np.zeros((n, k_max, 2))
+    path_end_m = np.zeros(n)
+    all_normals = geo.left_normals_joined(list(paths_m))
+    start = 0
+    for i, path in enumerate(paths_m):
+        k = len(path)
+        left = all_normals[start : start + k]
+        paths[i, :k], paths[i, k:] = path, path[-1]
+        normals[i, :k], normals[i, k:] = left, left[-1]
+        path_end_m[i] = (k - 1) * PATH_SPACING_M
+        start += k
+    return paths, normals, path_end_m
+
+
 def build_tables(
     plans: list[AgentPlan], network: RoadNetwork, rng: np.random.Generator, conflicts: dict | None = None
 ) -> Tables:
@@ -227,16 +245,7 @@ def build_tables(
     n = len(plans)
     conflicts = lane_conflicts(network) if conflicts is None else conflicts
     follow_offset, shared_from, shared_to, conflict_i, conflict_j = _pair_tables(plans, conflicts)
-    k_max = max(len(p.path_m) for p in plans)
-    paths = np.zeros((n, k_max, 2))
-    normals = np.zeros((n, k_max, 2))
-    path_end_m = np.zeros(n)
-    for i, p in enumerate(plans):
-        k = len(p.path_m)
-        paths[i, :k], paths[i, k:] = p.path_m, p.path_m[-1]
-        left = geo.left_normals(p.path_m)
-        normals[i, :k], normals[i, k:] = left, left[-1]
-        path_end_m[i] = (k - 1) * PATH_SPACING_M
+    paths, normals, path_end_m = padded_paths([p.path_m for p in plans])
     length_m = np.array([KIND_LENGTH_M[p.kind] for p in plans])
     held = np.array([p.held for p in plans])
     is_ped = np.array([p.kind == "pedestrian" for p in plans])
@@ -302,3 +311,20 @@ def positions(tables: Tables, s_m: NDArrayFloat, v_mps: NDArrayFloat) -> tuple[N
     heading = np.arctan2(direction[..., 1], direction[..., 0])
     velocity = v_mps[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
     return xy_m, heading, velocity
+
+
+def poses(tables: Tables, s_m: NDArrayFloat, agents: NDArrayInt) -> tuple[NDArrayFloat, NDArrayFloat]:
+    """(xy (..., A, T, 2), heading (..., A, T)) of `agents` (A,) from their arc lengths (..., A, T).
+
+    `positions` for a subset of agents and without velocities (the same values, elementwise).
+    """
+    k_max = tables.paths_m.shape[1]
+    idx_f = s_m / PATH_SPACING_M
+    i0 = np.minimum(np.floor(idx_f).astype(int), k_max - 2)
+    frac = (idx_f - i0)[..., None]
+    agent = np.asarray(agents)[:, None]
+    p0, p1 = tables.paths_m[agent, i0], tables.paths_m[agent, i0 + 1]
+    normal = tables.normals[agent, i0] * (1 - frac) + tables.normals[agent, i0 + 1] * frac
+    xy_m = p0 * (1 - frac) + p1 * frac + tables.lateral_m[agents][:, None, None] * normal
+    direction = p1 - p0
+    return xy_m, np.arctan2(direction[..., 1], direction[..., 0])

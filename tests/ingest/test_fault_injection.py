@@ -52,12 +52,11 @@ from ingest.external_forecasts import marginals_of_joint
 from ingest.forecast_export import joint_forecast_table, marginal_forecast_table, write_forecast_table
 from ingest.study_data import load_study_data, prepare_data
 from pairing.cli import EXIT_REFUSED, EXIT_SCENARIOS_FAILED, main
-from sql import load_sql
 from tests.ingest.test_executors import speed_forecast
 from tests.support.optional_tables import KNOWN_TRUTH_ONLY
 from warehouse.catalogue import TABLES, Role
 from warehouse.commit_hook import COUNT_COMMITS, KILL_AT_COMMIT, KILL_BEFORE_COMMIT
-from warehouse.marts import MARTS
+from warehouse.marts import MARTS, check_sql
 
 REPO = Path(__file__).resolve().parents[2]
 WALL_CLOCK_COLUMNS = frozenset({"completed_at", "recorded_at", "applied_at"})
@@ -120,11 +119,11 @@ def describe_difference(db: Path, reference: Path) -> str:
 
 
 def mart_differences(db: Path) -> list[str]:
-    """Marts whose `sql/queries/check_mart_*.sql` finds cells unequal to their views (must be none)."""
+    """Marts whose `warehouse.marts.check_sql` query finds cells unequal to their views (must be none)."""
     con = duckdb.connect(str(db), read_only=True)
     try:
         con.execute("set threads = 1")
-        sql = {view: load_sql(f"queries/check_mart_{view}.sql") for view in MARTS}
+        sql = {view: check_sql(view) for view in MARTS}
         return [
             f"{v}: {rows[:2]}"
             for v in MARTS

@@ -102,6 +102,20 @@ def test_pruned_separation_is_exact_inside_the_cutoff_and_only_skips_far_pairs()
     assert (full <= 4.0).any() and (~kept).any()
 
 
+def test_asking_for_some_pairs_only_gives_exactly_their_values():
+    rng = np.random.default_rng(12)
+    t = np.arange(1, 31) * 0.1
+    a = box_tracks(rng.uniform(-10, 10, (5, 1, 2)) + rng.uniform(-6, 6, (5, 1, 2)) * t[None, :, None],
+                   np.zeros((5, 30)), 4.8, 2.0)  # fmt: skip
+    b = box_tracks(rng.uniform(-12, 12, (40, 1, 2)) + rng.uniform(-6, 6, (40, 1, 2)) * t[None, :, None],
+                   rng.uniform(-3, 3, (40, 30)), 4.8, 2.0)  # fmt: skip
+    wanted = rng.random((5, 40)) < 0.3
+    every = sat_separation_near_m(a, b, (0.8, 1.0), cutoff_m=4.0)
+    some = sat_separation_near_m(a, b, (0.8, 1.0), cutoff_m=4.0, pairs=wanted)
+    assert np.array_equal(some[:, wanted], every[:, wanted])
+    assert np.all(np.isinf(some[:, ~wanted])) and np.isfinite(every[:, ~wanted]).any()
+
+
 @given(
     st.floats(0.0, 2 * np.pi),
     st.sampled_from([-1e-15, -1e-12, 0.0, 1e-12, 1e-15, 1e-6, -1e-6, 0.5, -0.5]),

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner import log_replay
 from planner.candidates import generate_candidates
 from planner.config import PlannerConfig
 from planner.geometry import box_tracks, path_headings_rad, sat_overlap_gap
@@ -191,3 +193,78 @@ def test_real_scenario_end_to_end(real_scenario: Scenario) -> None:
     # The AV candidates moved 500 m away leave every actor on its log.
     far = idm_log_replay(real_scenario, candidates.xy_m + 500.0, candidates.heading_rad)
     assert logged_equal(real_scenario, far.xy_m, far.heading_rad)
+
+
+def two_lane_scene() -> Scenario:
+    """Two vehicles behind the AV: one in its lane, one on a parallel road 40 m to the side."""
+    return make_scenario(
+        10.0,
+        actors=[
+            ((-15.0, 0.0), (10.0, 0.0), ActorType.VEHICLE),
+            ((-15.0, 40.0), (10.0, 0.0), ActorType.VEHICLE),
+        ],
+    )
+
+
+def full_rollout(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Turn off both shortcuts of the rollout: it steps from m = 0 and places every reactive vehicle."""
+    monkeypatch.setattr(log_replay, "_first_step_off_log", lambda *args: 0)
+    monkeypatch.setattr(log_replay, "_never_alongside", lambda *args: False)
+
+
+@pytest.mark.parametrize("scene", [queue_scene, two_lane_scene])
+def test_shortcuts_change_nothing(scene: Callable[[], Scenario], monkeypatch: pytest.MonkeyPatch) -> None:
+    """Starting at the AV's first deviation and skipping vehicles never alongside give the full rollout."""
+    scenario = scene()
+    x = np.stack([braking_x_m(10.0, a) for a in (1.0, 3.0, 6.0)] + [12.0 * T_S])
+    x[0] = np.where(T_S < 2.0, 10.0 * T_S, x[0])  # brakes only after 2 s: the rollout may start later
+    xy, heading = straight_av(x)
+    fast = log_replay_rollout(scenario, xy, heading)
+    assert fast.lag_m.max() > 1.0
+    full_rollout(monkeypatch)
+    full = log_replay_rollout(scenario, xy, heading)
+    assert np.array_equal(fast.traffic.xy_m, full.traffic.xy_m)
+    assert np.array_equal(fast.traffic.heading_rad, full.traffic.heading_rad)
+    assert np.array_equal(fast.lag_m, full.lag_m)
+
+
+def test_shortcuts_change_nothing_on_the_real_scenario(
+    real_scenario: Scenario, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    candidates = generate_candidates(real_scenario, CONFIG)
+    fast = log_replay_rollout(real_scenario, candidates.xy_m, candidates.heading_rad)
+    full_rollout(monkeypatch)
+    full = log_replay_rollout(real_scenario, candidates.xy_m, candidates.heading_rad)
+    assert np.array_equal(fast.traffic.xy_m, full.traffic.xy_m)
+    assert np.array_equal(fast.lag_m, full.lag_m)
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    lengths=st.lists(st.integers(3, 12), min_size=1, max_size=4),
+    seed=st.integers(0, 2**16),
+)
+def test_knots_at_interpolates_each_vehicle_between_its_knots(lengths: list[int], seed: int) -> None:
+    """`_Knots.at` (all vehicles at once) against np.interp per vehicle and per path."""
+    rng = np.random.default_rng(seed)
+    paths = []
+    for n in lengths:
+        arc = np.cumsum(rng.uniform(0.1, 3.0, n)) - 0.1
+        arc[0] = 0.0
+        paths.append(
+            log_replay._Path(arc, rng.normal(size=(n, 2)), rng.normal(size=n), np.zeros(N_FUTURE_STEPS + 1))
+        )
+    n_paths, n_knots = len(paths), max(lengths)
+    projected = tuple(rng.normal(size=(n_paths, n_paths, n_knots)) for _ in range(4))
+    knots = log_replay._Knots.of(paths, projected)
+    s_j = np.stack([rng.uniform(0.0, p.arc_m[-1], 7) for p in paths], axis=1)  # (7, R)
+    s_j[0] = [p.arc_m[len(p.arc_m) // 2] for p in paths]  # exactly at a knot
+    s, d, c, sn, heading = knots.at(s_j)
+    for j, path in enumerate(paths):
+        k = len(path.arc_m)
+        assert np.allclose(heading[:, j], np.interp(s_j[:, j], path.arc_m, path.heading_rad))
+        for i in range(n_paths):
+            s_ij, d_ij, c_ij, sn_ij = (np.interp(s_j[:, j], path.arc_m, f[i, j, :k]) for f in projected)
+            assert np.allclose(s[:, i, j], s_ij) and np.allclose(d[:, i, j], d_ij)
+            norm = np.hypot(c_ij, sn_ij)
+            assert np.allclose(c[:, i, j], c_ij / norm) and np.allclose(sn[:, i, j], sn_ij / norm)

@@ -1,4 +1,4 @@
-"""The stored marts equal their views (`sql/queries/check_mart_*.sql`).
+"""The stored marts equal their views (`warehouse.marts.check_sql`, one template for every mart).
 
 They stay equal through ingest, a replaced run and an upgrade from a schema-version-9 warehouse; a
 query restricted to one scenario-run (`warehouse.restricted`) gives the views' rows.
@@ -17,7 +17,7 @@ from sql import SQL_ROOT, load_sql
 from tests.support.warehouse_builder import build_warehouse, settings_by_id
 from warehouse.connection import connect
 from warehouse.errors import WarehouseError
-from warehouse.marts import MARTS, mart_name, source_sql
+from warehouse.marts import MART_KEYS, MARTS, check_sql, mart_name, source_sql
 from warehouse.migrations import SCHEMA_VERSION, current_version, migration_files
 from warehouse.restricted import restrict_query
 from warehouse.writers import delete_run
@@ -30,7 +30,7 @@ UPGRADE_FROM = 9  # the last schema version without marts (migration 010 adds ma
 def differences(con: duckdb.DuckDBPyConnection, view: str) -> list[tuple]:
     """Rows of the view's check query (cells where mart and view differ), on one thread."""
     con.execute("set threads = 1")
-    return con.execute(load_sql(f"queries/check_mart_{view}.sql"), {"tolerance": TOLERANCE}).fetchall()
+    return con.execute(check_sql(view), {"tolerance": TOLERANCE}).fetchall()
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +42,29 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     )
 
 
-def test_every_mart_has_its_check_query_and_only_marts_have_one() -> None:
-    files = {p.stem.removeprefix("check_mart_") for p in (SQL_ROOT / "queries").glob("check_mart_*.sql")}
-    assert files == set(MARTS)
+def test_every_mart_gets_a_filled_check_query_and_a_view_that_is_no_mart_gets_none() -> None:
+    for view in MARTS:
+        sql = check_sql(view)
+        assert "{{" not in sql and f"from {mart_name(view)}\n" in sql and f"from {view}\n" in sql, view
+        assert f"using ({', '.join(MART_KEYS[view])}, column_name)" in sql, view
+    with pytest.raises(WarehouseError, match="candidate_weights"):
+        check_sql("candidate_weights")
+    assert not list((SQL_ROOT / "queries").glob("check_mart_*.sql")), "a per-mart copy of the template"
+
+
+def test_each_marts_keys_are_its_views_grain(built: Path) -> None:
+    """The check joins on `MART_KEYS`: they must be columns of the view that key exactly one row."""
+    con = connect(built, read_only=True)
+    try:
+        for view, keys in MART_KEYS.items():
+            columns = {r[0] for r in con.execute(f"describe {view}").fetchall()}
+            assert set(keys) <= columns, view
+            n, n_keys = con.execute(
+                f"select count(*), count(distinct ({', '.join(keys)})) from {view}"
+            ).fetchall()[0]
+            assert n == n_keys > 0, view
+    finally:
+        con.close()
 
 
 def test_marts_hold_rows_and_equal_their_views(built: Path) -> None:

@@ -73,7 +73,7 @@ def test_a_stopping_av_leaves_traffic_that_does_not_interact_with_it_as_recorded
     outside = inside_changed = 0
     for scenario in scenarios:
         traffic = rollouts.reactive_traffic(scenario, *_stopping_candidate(scenario, 4.0))
-        regen = rollouts._regenerate(scenario.scenario_id)
+        regen = rollouts.start_state(scenario.scenario_id)
         linked = cont.av_component(regen.snapshot.tables)
         agents = np.array([regen.agent_of_track[t] for t in scenario.track_ids[1:]], dtype=int)
         seen = scenario.future_valid[1:]
