@@ -114,7 +114,9 @@ def main() -> None:
             "idm_log_replay": lambda sc, xy, h: idm_log_replay(sc, xy, h, config=config)
         }
         if is_synthetic_world(root):
-            world = SyntheticRollouts(root, cache_size=0)  # every call reads the state at t = 49, as ingest does once
+            world = SyntheticRollouts(
+                root, cache_size=0
+            )  # every call reads the state at t = 49, as ingest does once
             rules["synthetic_world"] = world.reactive_traffic
         report(scenarios, rules, config, args.repeats)
 

@@ -38,7 +38,7 @@ REACTIVE_TABLES = ("reactive_outcomes", "reactive_traffic_paths")
 
 
 def _config_text(work_dir: Path, n_val: int, n_support: int, n_evaluation: int) -> str:
-    return f"""# bench_reactive_whole.py: one external run on a synthetic world of the demo's generator settings
+    return f"""# bench_reactive_whole.py: one external run, a synthetic world of the demo's generator settings
 [study]
 name = "bench-reactive-whole"
 work_dir = "{work_dir}"
@@ -149,7 +149,10 @@ def main() -> None:
     reactive = sum(timers.seconds.values())
     n = len(ids)
     parts = ", ".join(f"{k} {1e3 * v / n:.1f}" for k, v in sorted(timers.seconds.items()))
-    print(f"{n} scenario-runs (support {len(data.plan.support_dev_ids)} + evaluation {len(data.plan.evaluation_ids)})")
+    print(
+        f"{n} scenario-runs (support {len(data.plan.support_dev_ids)} + "
+        f"evaluation {len(data.plan.evaluation_ids)})"
+    )
     print(f"whole evaluation {whole:.1f} s = {1e3 * whole / n:.1f} ms per scenario-run")
     print(f"reactive {1e3 * reactive / n:.1f} ms per scenario ({parts})")
     print(f"rest {1e3 * (whole - reactive) / n:.1f} ms per scenario-run")

@@ -115,7 +115,9 @@ def _held_stopping_short(snapshot: Snapshot, av_s_m: NDArrayFloat) -> NDArrayBoo
     speeds as `dynamics.step` sets them), so all steps are evaluated at once.
     """
     b = av_s_m.shape[0]
-    s_av = np.concatenate([np.repeat(snapshot.state.s_m[:, :1], b, axis=0), av_s_m[:, :-1]], axis=1)  # (B, 60)
+    s_av = np.concatenate(
+        [np.repeat(snapshot.state.s_m[:, :1], b, axis=0), av_s_m[:, :-1]], axis=1
+    )  # (B, 60)
     v_av = np.empty_like(s_av)
     v_av[:, 0] = snapshot.state.v_mps[0, 0]
     v_av[:, 1:] = (av_s_m[:, :-1] - s_av[:, :-1]) / STEP_S

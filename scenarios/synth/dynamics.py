@@ -192,7 +192,9 @@ def step(
             yields = np.where(decisions.responsive, ~short, yields)
         stop_gap = tb.c_stop_m - s[:, tb.ci]
         v_i = v[:, tb.ci]
-        waiting = yields & gate & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0) & ~state.gave_up[:, tb.ci]
+        waiting = (
+            yields & gate & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0) & ~state.gave_up[:, tb.ci]
+        )
         virtual_gap = np.where(waiting, np.maximum(stop_gap, 0.01), np.inf)
         nearest_gap = np.minimum.reduceat(virtual_gap, const.conflict_starts, axis=1)  # (B, yielders)
         v_y = v[:, const.yielders]

@@ -33,7 +33,6 @@ from records.reactive import ReactiveTraffic
 from records.scenario import N_FUTURE_STEPS, Scenario
 from scenarios.errors import ScenarioError
 from scenarios.synth import continuation as cont
-from scenarios.synth import decisions as dec
 from scenarios.synth import observation
 from scenarios.synth.rollout_state import RolloutState, read_rollout_state, state_of, state_path
 from scenarios.synth.scene import compose_scene
@@ -166,8 +165,7 @@ class SyntheticRollouts:
         if missing:
             raise ScenarioError(
                 self.manifest.path,
-                f"scenario {scenario.scenario_id!r}: track ids "
-                f"{missing[:3]} are not in the simulated world",
+                f"scenario {scenario.scenario_id!r}: track ids {missing[:3]} are not in the simulated world",
             )
         return start, [start.agent_of_track[t] for t in scenario.track_ids[1:]], frame, rot
 

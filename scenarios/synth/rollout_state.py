@@ -1,13 +1,14 @@
-"""The simulator's state at t = 49 of each written scenario, stored beside the world.
+"""The simulator's state at t = 49 of each written val scenario, stored beside the world.
 
 A reactive rollout or a free continuation starts from the simulator's explicit state at t = 49
 (`continuation.Snapshot`) plus the world's own future draw, the scene's pose in the city frame, the
 AV's path and which simulated agent each recorded track follows. Regenerating all of it from the
-manifest (compose the scene, simulate the history, cut the tracks) costs about 30 ms a scenario; the
-world writer has it in hand, so it stores it as `<root>/synth_state/<scenario_id>.npz` and rollouts
-read it back in about a millisecond. The file is a plain `.npz` written with fixed member order and
-timestamps, so the same world gives byte-identical files. It holds its format version and the
-scenario's key (`world.scenario_key`); a file of another version or scenario is refused, naming it.
+manifest (compose the scene, simulate the history, cut the tracks) costs 20-30 ms a scenario; the
+world writer has it in hand, so it stores it as `<root>/synth_state/<scenario_id>.npz` (about
+90 KB) and rollouts read it back in 1.5-2.5 ms. The file is a plain `.npz` written with fixed
+member order and timestamps, so the same world gives byte-identical files. It holds its format
+version and the scenario's key (`world.scenario_key`); a file of another version or scenario is
+refused, naming it.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ from scenarios.synth.scene import Scene
 from scenarios.synth.traffic import PATH_SPACING_M, Tables, padded_paths
 
 STATE_DIR = "synth_state"
+STATE_PARTITIONS = ("val",)
+"""Partitions whose states are kept: evaluation draws every scenario it rolls out from val
+(`ingest.study_data`); a rollout of a training scene regenerates its state."""
 STATE_VERSION = 1
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 _DERIVED = ("paths_m", "normals", "path_end_m")  # rebuilt from the unpadded paths on reading
@@ -90,7 +94,10 @@ def _members(state: RolloutState, key: bytes) -> dict[str, np.ndarray]:
     out["paths_m"] = np.concatenate([tables.paths_m[i, :k] for i, k in enumerate(lengths)])
     for f in fields(dynamics.State):
         out[f"state.{f.name}"] = getattr(snap.state, f.name)
-    for prefix, choices in (("history_decisions", snap.history_decisions), ("world_choices", state.world_choices)):
+    for prefix, choices in (
+        ("history_decisions", snap.history_decisions),
+        ("world_choices", state.world_choices),
+    ):
         for f in fields(dec.Decisions):
             out[f"{prefix}.{f.name}"] = getattr(choices, f.name)
     return out
@@ -141,7 +148,7 @@ def write_rollout_state(path: Path, state: RolloutState, key: bytes) -> None:
 
 
 def read_rollout_state(path: Path, key: bytes) -> RolloutState:
-    """Read a state written by `write_rollout_state` for the scenario named `key`; ScenarioError on any problem."""
+    """The state `write_rollout_state` wrote for the scenario named `key`; ScenarioError on any problem."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as archive:
@@ -173,7 +180,9 @@ def read_rollout_state(path: Path, key: bytes) -> RolloutState:
         return RolloutState(
             snapshot=snapshot,
             world_choices=_decisions(raw, "world_choices"),
-            agent_of_track={str(t): int(a) for t, a in zip(raw["track_ids"], raw["track_agents"], strict=True)},
+            agent_of_track={
+                str(t): int(a) for t, a in zip(raw["track_ids"], raw["track_agents"], strict=True)
+            },
             rotation_rad=float(raw["rotation_rad"]),
             translation_m=raw["translation_m"],
             av_path_m=raw["av_path_m"],

@@ -6,8 +6,8 @@ scene, its history and the sensor model from one stream, the choices drawn at t 
 future from a second (`scenario_streams`). `<out>/synth_world.json` (`MANIFEST_NAME`) records the
 generator version, seed, coupling, profile and each scenario id's partition and index, so that
 `scenarios.synth.rollout` can regenerate a scenario's state at t = 49 from the files' root; the
-state itself is kept beside the world too (`<out>/synth_state/<id>.npz`, `rollout_state`), so
-rollouts need not regenerate it.
+state of every val scenario is kept beside the world too (`<out>/synth_state/<id>.npz`,
+`rollout_state`), so rollouts need not regenerate it.
 Scenarios are written into `<out>/.partial/` and renamed into place, so a killed run leaves no
 half-written scenario folder and a rerun skips the complete ones.
 """
@@ -32,7 +32,7 @@ from records.scenario import ACTOR_RADIUS_M, MAX_TRAFFIC_ACTORS
 from scenarios.synth import observation, scenario_writer
 from scenarios.synth.continuation import world_run
 from scenarios.synth.map_writer import write_map_archive
-from scenarios.synth.rollout_state import state_of, state_path, write_rollout_state
+from scenarios.synth.rollout_state import STATE_PARTITIONS, state_of, state_path, write_rollout_state
 from scenarios.synth.scene import PROFILES, compose_scene
 
 PARTITIONS = ("train", "val")
@@ -161,15 +161,17 @@ def generate_scenario(
     final = out_dir / partition / scenario_id
     parquet_name = f"scenario_{scenario_id}.parquet"
     map_name = f"log_map_archive_{scenario_id}.json"
-    state_file = state_path(out_dir, scenario_id)
+    state_file = state_path(out_dir, scenario_id) if partition in STATE_PARTITIONS else None
     complete = (final / parquet_name).is_file() and (final / map_name).is_file()
-    if complete and state_file.is_file():
+    if complete and (state_file is None or state_file.is_file()):
         return ScenarioStats(partition, scenario_id, scene.layout, False, 0, 0)
     snapshot, choices, sim = world_run(list(scene.plans), scene.network, coupling, rng, future_rng)
     tracks, focal_id = observation.record_tracks(sim, observation.focal_candidates(scene.plans), rng)
-    # the state first: a scenario folder in place implies its state (a world of an older version
-    # gets the missing state files added, its scenario files untouched)
-    write_rollout_state(state_file, state_of(scene, snapshot, choices, tracks), scenario_key(seed, partition, index))
+    if state_file is not None:
+        # the state first: a scenario folder in place implies its state (a world of an older
+        # version gets the missing state files added, its scenario files untouched)
+        state = state_of(scene, snapshot, choices, tracks)
+        write_rollout_state(state_file, state, scenario_key(seed, partition, index))
     if complete:
         return ScenarioStats(partition, scenario_id, scene.layout, False, 0, 0)
     sim_city = scenario_writer.to_city_frame(scene, sim)

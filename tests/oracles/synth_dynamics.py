@@ -20,7 +20,9 @@ from scenarios.synth.dynamics import OBSERVED_BRAKE_MPS2, OBSERVED_STOP_MPS, Sta
 from scenarios.synth.traffic import COMFORT_BRAKE_MPS2, MAX_WAIT_S, PATH_SPACING_M, STEP_S, Tables
 
 
-def step(tables: Tables, state: State, decisions: Decisions, av_next_s_m: NDArrayFloat | None = None) -> State:
+def step(
+    tables: Tables, state: State, decisions: Decisions, av_next_s_m: NDArrayFloat | None = None
+) -> State:
     """One step of every agent: IDM towards its desired speed, braking for its most constraining leader."""
     tb = tables
     s, v = state.s_m, state.v_mps
@@ -47,7 +49,11 @@ def step(tables: Tables, state: State, decisions: Decisions, av_next_s_m: NDArra
     lead_v = np.concatenate([v[:, tb.fj], np.zeros((b, len(tb.ci)))], axis=1)
     pair_i = np.concatenate([tb.fi, tb.ci])
     v_pair = v[:, pair_i]
-    wanted = tb.jam_gap_m[pair_i] + v_pair * tb.headway_s[pair_i] + v_pair * (v_pair - lead_v) * tb.dyn_scale[pair_i]
+    wanted = (
+        tb.jam_gap_m[pair_i]
+        + v_pair * tb.headway_s[pair_i]
+        + v_pair * (v_pair - lead_v) * tb.dyn_scale[pair_i]
+    )
     with np.errstate(invalid="ignore"):
         term = np.where(np.isfinite(gaps), (np.maximum(wanted, 0.0) / np.maximum(gaps, 0.1)) ** 2, 0.0)
     interaction = np.zeros((b, n))
@@ -83,7 +89,9 @@ def run_future(
     return np.stack(s_out, axis=-1), np.stack(v_out, axis=-1)
 
 
-def project_onto_path(path_m: NDArrayFloat, xy_m: NDArrayFloat, s_from_m: float, ahead_m: float = 250.0) -> NDArrayFloat:
+def project_onto_path(
+    path_m: NDArrayFloat, xy_m: NDArrayFloat, s_from_m: float, ahead_m: float = 250.0
+) -> NDArrayFloat:
     """Arc lengths of points (..., 2) on the nearest segment (first of ties) of the searched stretch."""
     lo = max(int((s_from_m - 10.0) / PATH_SPACING_M), 0)
     hi = min(int((s_from_m + ahead_m) / PATH_SPACING_M) + 1, len(path_m) - 1)

@@ -54,7 +54,7 @@ def test_free_and_held_futures_equal_the_per_pair_oracle(seed: int) -> None:
 
 
 def test_the_oracle_comparison_can_fail() -> None:
-    """A held AV that stops moves responsive partners: the two futures differ (so equality means something)."""
+    """A held AV that stops moves responsive partners: the futures differ (so equality means something)."""
     for seed in range(200):
         snap = _scene_snapshot(seed)
         if not (snap.tables.c_av.any() and len(snap.tables.fi)):
@@ -97,7 +97,9 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Scenario
     return root, [load_scenario(folder) for folder in sorted((root / "val").iterdir())]
 
 
-def test_duplicate_candidates_get_the_rollout_each_would_get_alone(world: tuple[Path, list[Scenario]]) -> None:
+def test_duplicate_candidates_get_the_rollout_each_would_get_alone(
+    world: tuple[Path, list[Scenario]],
+) -> None:
     root, scenarios = world
     rollouts = SyntheticRollouts(root)
     for scenario in scenarios:

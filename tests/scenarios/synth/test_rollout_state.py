@@ -34,11 +34,14 @@ def _flat(obj: object, prefix: str = "") -> dict[str, object]:
     return {prefix.rstrip("."): obj}
 
 
-def test_every_scenario_has_a_state_equal_to_its_regeneration(world: Path) -> None:
+def test_every_val_scenario_has_a_state_equal_to_its_regeneration(world: Path) -> None:
     rollouts = SyntheticRollouts(world, cache_size=0)
-    for scenario_id in rollouts.manifest.scenarios:
+    for scenario_id, (partition, _) in rollouts.manifest.scenarios.items():
         path = rs.state_path(world, scenario_id)
-        assert path.is_file()
+        assert path.is_file() == (partition in rs.STATE_PARTITIONS)
+        if not path.is_file():  # a training scene: regenerated on request
+            assert rollouts.start_state(scenario_id).snapshot.tables.n > 1
+            continue
         stored = _flat(rollouts.start_state(scenario_id))
         fresh = _flat(rollouts._regenerated(scenario_id))
         assert stored.keys() == fresh.keys() and len(stored) > 40
@@ -54,7 +57,7 @@ def test_state_files_are_byte_reproducible(world: Path, tmp_path: Path) -> None:
     again = tmp_path / "again"
     write_synthetic_world(again, 1, 3, 13, coupling=0.5, progress=False)
     names = sorted(p.name for p in (world / rs.STATE_DIR).iterdir())
-    assert names == sorted(p.name for p in (again / rs.STATE_DIR).iterdir()) and len(names) == 4
+    assert names == sorted(p.name for p in (again / rs.STATE_DIR).iterdir()) and len(names) == 3
     for name in names:
         assert (world / rs.STATE_DIR / name).read_bytes() == (again / rs.STATE_DIR / name).read_bytes()
 
@@ -85,7 +88,9 @@ def test_rollouts_without_state_files_regenerate_the_same_traffic(world: Path, t
         assert np.array_equal(with_state.valid, without.valid)
 
 
-def test_a_state_of_another_scenario_or_format_is_refused_naming_the_file(world: Path, tmp_path: Path) -> None:
+def test_a_state_of_another_scenario_or_format_is_refused_naming_the_file(
+    world: Path, tmp_path: Path
+) -> None:
     rollouts = SyntheticRollouts(world, cache_size=0)
     first, second = list(rollouts.manifest.scenarios)[:2]
     state = rollouts.start_state(first)
