@@ -38,6 +38,7 @@ from planner.log_replay import idm_log_replay
 from planner.outcomes import score_recorded_outcomes_by_reading
 from planner.reactive_outcomes import score_reactive_outcomes_by_reading
 from planner.settings import study_settings
+from records.decisions import CandidateSet
 from records.forecast import JointForecast
 from records.reactive import ReactiveTraffic
 from records.scenario import CURRENT_STEP, N_FUTURE_STEPS, STEP_S, Scenario
@@ -85,9 +86,10 @@ def rest_of_scenario_run(sc: Scenario, config: PlannerConfig) -> None:
     arrow_records.run_fact_tables("bench", sc, cands, joint, scores, decisions)
 
 
-def reactive_work(sc: Scenario, config: PlannerConfig, rollout: Callable[..., ReactiveTraffic]) -> None:
-    """Rollout, reactive outcomes and their Arrow rows (candidates are generated outside)."""
-    cands = generate_candidates(sc, config)
+def reactive_work(
+    sc: Scenario, cands: CandidateSet, config: PlannerConfig, rollout: Callable[..., ReactiveTraffic]
+) -> None:
+    """Rollout, reactive outcomes and their Arrow rows (the candidates are the rest's)."""
     traffic = rollout(sc, cands.xy_m, cands.heading_rad)
     for outcomes in score_reactive_outcomes_by_reading(sc, cands, traffic, config):
         arrow_records.reactive_outcome_rows(sc, cands, outcomes)
@@ -127,10 +129,22 @@ def report(
     config: PlannerConfig,
     repeats: int,
 ) -> None:
-    """Time the rest and each rule's reactive work per scenario; print them side by side."""
+    """Time the rest and each rule's reactive work per scenario, one after the other; print them side by side.
+
+    Per scenario the parts are timed in turn (best of `repeats` each), so a slower stretch of a
+    shared machine slows both sides alike.
+    """
     cands = [generate_candidates(sc, config) for sc in scenarios]
-    cand_s = np.array([best_of(repeats, lambda sc=sc: generate_candidates(sc, config)) for sc in scenarios])
-    rest = np.array([best_of(repeats, lambda sc=sc: rest_of_scenario_run(sc, config)) for sc in scenarios])
+    rest = np.zeros(len(scenarios))
+    reactive = {rule: np.zeros(len(scenarios)) for rule in rules}
+    rollout_s = {rule: np.zeros(len(scenarios)) for rule in rules}
+    for k, (sc, c) in enumerate(zip(scenarios, cands, strict=True)):
+        rest[k] = best_of(repeats, lambda sc=sc: rest_of_scenario_run(sc, config))
+        for rule, rollout in rules.items():
+            reactive[rule][k] = best_of(
+                repeats, lambda sc=sc, c=c, r=rollout: reactive_work(sc, c, config, r)
+            )
+            rollout_s[rule][k] = best_of(repeats, lambda sc=sc, c=c, r=rollout: r(sc, c.xy_m, c.heading_rad))
     n_cand = np.mean([len(c.candidate_ids) for c in cands])
     n_traffic = np.mean([sc.n_traffic for sc in scenarios])
     print(f"{len(scenarios)} scenarios: {n_cand:.0f} candidates, {n_traffic:.1f} traffic actors on average")
@@ -138,28 +152,18 @@ def report(
         "rest of a scenario-run (candidates, recorded outcomes, decisions, rows): "
         f"{1e3 * rest.mean():.1f} ms mean, {1e3 * np.median(rest):.1f} ms median"
     )
-    for rule, rollout in rules.items():
-        reactive = (
-            np.array(
-                [best_of(repeats, lambda sc=sc, r=rollout: reactive_work(sc, config, r)) for sc in scenarios]
-            )
-            - cand_s
-        )
-        rollout_s = np.array(
-            [
-                best_of(repeats, lambda sc=sc, c=c, r=rollout: r(sc, c.xy_m, c.heading_rad))
-                for sc, c in zip(scenarios, cands, strict=True)
-            ]
-        )
-        whole = (rest.sum() + reactive.sum()) / rest.sum()
-        shared = (rest.sum() + reactive.sum() / DEMO_RUNS) / rest.sum()
+    for rule in rules:
+        work = reactive[rule]
+        whole = (rest.sum() + work.sum()) / rest.sum()
+        shared = (rest.sum() + work.sum() / DEMO_RUNS) / rest.sum()
         print(
-            f"{rule}: reactive {1e3 * reactive.mean():.1f} ms mean per scenario (rollout "
-            f"{1e3 * rollout_s.mean():.1f} ms, scoring and rows {1e3 * (reactive - rollout_s).mean():.1f} ms)"
+            f"{rule}: reactive {1e3 * work.mean():.1f} ms mean per scenario (rollout "
+            f"{1e3 * rollout_s[rule].mean():.1f} ms, scoring and rows "
+            f"{1e3 * (work - rollout_s[rule]).mean():.1f} ms)"
         )
         print(
             f"  (rest + reactive) / rest = {whole:.2f}x per scenario-run; {shared:.2f}x with reactive "
-            f"shared by the demo's {DEMO_RUNS} runs; worst scenario {(reactive / rest).max():.2f}x its rest"
+            f"shared by the demo's {DEMO_RUNS} runs; worst scenario {(work / rest).max():.2f}x its rest"
         )
 
 

@@ -114,6 +114,9 @@ class StepConstants:
     followers: NDArrayInt
     conflict_starts: NDArrayInt
     yielders: NDArrayInt
+    yielder_jam_gap_m: NDArrayFloat  # per yielder
+    yielder_headway_s: NDArrayFloat
+    yielder_dyn_scale: NDArrayFloat
 
 
 def _group_starts(sorted_agents: NDArrayInt, what: str) -> tuple[NDArrayInt, NDArrayInt]:
@@ -141,6 +144,9 @@ def step_constants(tables: Tables) -> StepConstants:
         followers=followers,
         conflict_starts=conflict_starts,
         yielders=yielders,
+        yielder_jam_gap_m=tables.jam_gap_m[yielders],
+        yielder_headway_s=tables.headway_s[yielders],
+        yielder_dyn_scale=tables.dyn_scale[yielders],
     )
 
 
@@ -191,17 +197,13 @@ def step(
             short = av_stopping_short(tb, state) if av_short is None else av_short
             yields = np.where(decisions.responsive, ~short, yields)
         stop_gap = tb.c_stop_m - s[:, tb.ci]
-        v_i = v[:, tb.ci]
-        waiting = (
-            yields & gate & (stop_gap >= v_i**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0) & ~state.gave_up[:, tb.ci]
-        )
+        can_stop_m = v**2 / (2 * COMFORT_BRAKE_MPS2) - 1.0  # per agent, read per pair by its ci
+        waiting = yields & gate & (stop_gap >= can_stop_m[:, tb.ci]) & ~state.gave_up[:, tb.ci]
         virtual_gap = np.where(waiting, np.maximum(stop_gap, 0.01), np.inf)
         nearest_gap = np.minimum.reduceat(virtual_gap, const.conflict_starts, axis=1)  # (B, yielders)
         v_y = v[:, const.yielders]
-        wanted_y = (
-            tb.jam_gap_m[const.yielders]
-            + v_y * tb.headway_s[const.yielders]
-            + v_y * v_y * tb.dyn_scale[const.yielders]  # the virtual leader stands still
+        wanted_y = (  # the virtual leader stands still
+            const.yielder_jam_gap_m + v_y * const.yielder_headway_s + v_y * v_y * const.yielder_dyn_scale
         )
         interaction[:, const.yielders] = np.maximum(
             interaction[:, const.yielders], _interaction(wanted_y, nearest_gap)

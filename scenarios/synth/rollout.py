@@ -203,15 +203,17 @@ class SyntheticRollouts:
             )
         start, agents, frame, rot = self._checked(scenario)
         snapshot = start.snapshot
-        local = (frame.points_to_city(av_xy_m) - start.translation_m) @ rot
-        av_path = start.av_path_m
-        av_s = cont.project_onto_path(av_path, local, float(snapshot.state.s_m[0, 0]))
-        # Candidates on routes that share their first stretch often hold the AV to the very same
-        # arc lengths; each continuation is computed on its own row, so one rollout serves them all.
-        held, inverse = np.unique(av_s, axis=0, return_inverse=True)
+        # Candidates on routes that share their first stretch are often the very same trajectory,
+        # and others hold the AV to the same arc lengths: every point and every continuation is
+        # computed on its own, so each distinct trajectory is projected once and each distinct
+        # held AV rolled out once.
+        paths, path_of = np.unique(av_xy_m.reshape(c, -1), axis=0, return_inverse=True)
+        local = (frame.points_to_city(paths.reshape(-1, N_FUTURE_STEPS, 2)) - start.translation_m) @ rot
+        av_s = cont.project_onto_path(start.av_path_m, local, float(snapshot.state.s_m[0, 0]))
+        held, held_of = np.unique(av_s, axis=0, return_inverse=True)
         s_m, v_mps = cont.run_future(snapshot, start.world_choices.repeat(len(held)), held)
         xy, heading, valid = self._to_av_frame(start, frame, rot, s_m, v_mps, agents)
-        rows = inverse.reshape(-1)
+        rows = held_of.reshape(-1)[path_of.reshape(-1)]
         return ReactiveTraffic("synthetic_world", xy[rows], heading[rows], valid[rows])
 
     def free_futures(

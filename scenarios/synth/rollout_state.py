@@ -104,31 +104,30 @@ def _members(state: RolloutState, key: bytes) -> dict[str, np.ndarray]:
 
 
 def _pack(members: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Arrays of one dtype concatenated into one member `group<k>`, plus a layout (name;k;shape) per array.
+    """All arrays' bytes in one `blob` member (each at an 8-byte aligned offset) and their `layout`.
 
-    Some 50 small arrays read as a handful of members: each .npy member costs a header parse.
+    Some 50 small arrays read as two .npy members: each member costs a header parse on reading.
     """
-    groups: dict[str, list[np.ndarray]] = {}
-    layout = []
+    chunks, layout, offset = [], [], 0
     for name, array in sorted(members.items()):
-        array = np.asarray(array)
-        group = groups.setdefault(array.dtype.str, [])
-        group.append(array.ravel())
-        layout.append(f"{name};{list(groups).index(array.dtype.str)};{','.join(map(str, array.shape))}")
-    packed = {f"group{k}": np.concatenate(parts) for k, parts in enumerate(groups.values())}
-    return {**packed, "layout": np.array(layout, dtype=str)}
+        data = np.ascontiguousarray(array).tobytes()
+        layout.append(f"{name};{np.asarray(array).dtype.str};{','.join(map(str, np.shape(array)))};{offset}")
+        pad = -len(data) % 8
+        chunks.append(data + bytes(pad))
+        offset += len(data) + pad
+    return {"blob": np.frombuffer(b"".join(chunks), dtype=np.uint8), "layout": np.array(layout, dtype=str)}
 
 
 def _unpack(packed: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The arrays of `_pack`, by name."""
-    offsets: dict[str, int] = {}
+    blob = packed["blob"]
     out = {}
     for entry in packed["layout"]:
-        name, group, shape_text = str(entry).split(";")
+        name, dtype, shape_text, offset = str(entry).split(";")
         shape = tuple(int(d) for d in shape_text.split(",") if d)
-        size, start = math.prod(shape), offsets.get(group, 0)
-        out[name] = packed[f"group{group}"][start : start + size].reshape(shape)
-        offsets[group] = start + size
+        out[name] = np.frombuffer(blob, dtype=dtype, count=math.prod(shape), offset=int(offset)).reshape(
+            shape
+        )
     return out
 
 
