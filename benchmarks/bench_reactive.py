@@ -116,9 +116,8 @@ def main() -> None:
             "idm_log_replay": lambda sc, xy, h: idm_log_replay(sc, xy, h, config=config)
         }
         if is_synthetic_world(root):
-            world = SyntheticRollouts(
-                root, cache_size=0
-            )  # every call reads the state at t = 49, as ingest does once
+            # every call reads the scenario's state at t = 49, as an ingest does once per scenario
+            world = SyntheticRollouts(root, cache_size=0)
             rules["synthetic_world"] = world.reactive_traffic
         report(scenarios, rules, config, args.repeats)
 

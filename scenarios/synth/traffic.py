@@ -222,20 +222,13 @@ class Tables:
 
 def padded_paths(paths_m: list[NDArrayFloat]) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
     """Agents' (K_i, 2) paths as (N, K, 2) padded with each last point, their left normals, their ends."""
-    n, k_max = len(paths_m), max(len(p) for p in paths_m)
-    paths = np.zeros((n, k_max, 2))
-    normals = np.zeros((n, k_max, 2))
-    path_end_m = np.zeros(n)
-    all_normals = geo.left_normals_joined(list(paths_m))
-    start = 0
-    for i, path in enumerate(paths_m):
-        k = len(path)
-        left = all_normals[start : start + k]
-        paths[i, :k], paths[i, k:] = path, path[-1]
-        normals[i, :k], normals[i, k:] = left, left[-1]
-        path_end_m[i] = (k - 1) * PATH_SPACING_M
-        start += k
-    return paths, normals, path_end_m
+    lengths = np.array([len(p) for p in paths_m])
+    first = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    # row i, column k reads point min(k, K_i - 1) of path i: the path, then its last point repeated
+    index = first[:, None] + np.minimum(np.arange(lengths.max())[None, :], lengths[:, None] - 1)
+    paths = np.concatenate(paths_m)[index]
+    normals = geo.left_normals_joined(list(paths_m))[index]
+    return paths, normals, (lengths - 1) * PATH_SPACING_M
 
 
 def build_tables(
