@@ -1,6 +1,8 @@
 -- One row per (setting, run, scenario) of the `scenario_effects` view: the decision-funnel route
 -- counts and the scenario regrets (routes averaged within the scenario, control minus joint).
 -- The analysis reshapes these cells into dense (setting, run, scenario) arrays and resamples them.
+-- No order: the analysis scatters the rows by key (`analysis.data._dense`); sorting the ~1M
+-- rows of a paper-size study on the analysis's one thread took 1.3 s.
 with final as (
     select
         setting_id,
@@ -24,4 +26,3 @@ with final as (
     from mart_scenario_effects
 )
 select * from final
-order by setting_id, run_id, scenario_id
