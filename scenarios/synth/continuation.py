@@ -4,7 +4,7 @@
 state at t = 49 (`Snapshot`): arc lengths, speeds, the AV's last speed, waiting clocks, and which
 conflict choices are already committed (`decisions`). A future is then stepped t = 50..109 from the
 snapshot, vectorized over B continuations:
-- `world_future_decisions(snapshot, coupling, rng)` keeps the committed choices and draws the
+- `future_decisions(snapshot, coupling, rng)` keeps the committed choices and draws the
   others from the state at t = 49 with `rng` (the world's own future stream, or a fresh one);
 - `run_future(snapshot, decisions, av_s_m=None)` steps the batch; with `av_s_m` (B, 60) the AV is
   held to those arc lengths along its path and everybody else follows the world's rules, answering
@@ -144,9 +144,13 @@ def av_component(tables: Tables) -> NDArrayBool:
         linked = grown
 
 
-def on_map(tables: Tables, s_m: NDArrayFloat) -> NDArrayBool:
-    """(..., N, T) whether each agent is still on its path (has not run off the mapped area)."""
-    return s_m < tables.path_end_m[:, None] - 0.01
+def on_map(tables: Tables, s_m: NDArrayFloat, agents: NDArrayInt | None = None) -> NDArrayBool:
+    """(..., N, T) whether each agent is still on its path (has not run off the mapped area).
+
+    With `agents` (A,), `s_m` (..., A, T) holds those agents only.
+    """
+    end_m = tables.path_end_m if agents is None else tables.path_end_m[agents]
+    return s_m < end_m[:, None] - 0.01
 
 
 def world_run(

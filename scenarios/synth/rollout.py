@@ -182,7 +182,7 @@ class SyntheticRollouts:
         idx = np.asarray(agents, dtype=int)
         s_agents = s_m[:, idx]
         xy, heading = poses(tables, s_agents, idx)  # (B, A, F, 2), (B, A, F)
-        valid = s_agents < tables.path_end_m[idx, None] - 0.01  # cont.on_map of these agents
+        valid = cont.on_map(tables, s_agents, idx)
         xy_city = xy @ rot.T + start.translation_m
         heading_av = wrap_angle_rad(heading + start.rotation_rad - frame.heading_city_rad)
         return frame.points_to_av(xy_city), heading_av, valid
@@ -204,9 +204,9 @@ class SyntheticRollouts:
         start, agents, frame, rot = self._checked(scenario)
         snapshot = start.snapshot
         # Candidates on routes that share their first stretch are often the very same trajectory,
-        # and others hold the AV to the same arc lengths: every point and every continuation is
-        # computed on its own, so each distinct trajectory is projected once and each distinct
-        # held AV rolled out once.
+        # and others hold the AV to the same arc lengths: a point's projection depends on that point
+        # only and a continuation on its own held AV only, so each distinct trajectory is projected
+        # once and each distinct held AV rolled out once.
         paths, path_of = np.unique(av_xy_m.reshape(c, -1), axis=0, return_inverse=True)
         local = (frame.points_to_city(paths.reshape(-1, N_FUTURE_STEPS, 2)) - start.translation_m) @ rot
         av_s = cont.project_onto_path(start.av_path_m, local, float(snapshot.state.s_m[0, 0]))

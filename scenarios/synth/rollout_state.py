@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -135,7 +136,7 @@ def write_rollout_state(path: Path, state: RolloutState, key: bytes) -> None:
     """Write `state` of the scenario named `key` to `path` atomically, with byte-reproducible content."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with zipfile.ZipFile(tmp, "w") as archive:
         for name, array in sorted(_pack(_members(state, key)).items()):
             buffer = io.BytesIO()
