@@ -1,20 +1,27 @@
 -- Cells where the stored mart {{mart}} differs from the {{view}} view (warehouse.marts), keyed by
 -- the view's grain ({{keys}}); every other column, whatever the view holds, is compared:
--- non-numbers exactly (NULL as the text NULL), numbers within $tolerance relative (a mart sums the same floats
--- in another order than the full view, which moves the last digit: measured <= 2e-15). A row on one
--- side only shows as cells with the other side NULL; a repeated key as n_stored <> n_derived.
+-- non-numbers exactly (NULL as the text NULL), numbers within $tolerance relative (a mart sums the
+-- same floats in another order than the full view, which moves the last digit: measured <= 2e-15).
+-- A row on one side only shows as cells with the other side NULL; a repeated key as n_stored <>
+-- n_derived.
 -- A template: `warehouse.marts.check_sql(view)` fills {{mart}}, {{view}} and {{keys}} (the grain in
 -- `warehouse.marts.MART_KEYS`). Must return zero rows.
 with stored as (
     unpivot (
-        select {{keys}}, count(*) over (partition by {{keys}})::varchar as n_rows, coalesce(columns(* exclude ({{keys}}))::varchar, 'NULL')
+        select
+            {{keys}},
+            count(*) over (partition by {{keys}})::varchar as n_rows,
+            coalesce(columns(* exclude ({{keys}}))::varchar, 'NULL')
         from {{mart}}
     ) on columns(* exclude ({{keys}})) into name column_name value text_value
 ),
 
 derived as (
     unpivot (
-        select {{keys}}, count(*) over (partition by {{keys}})::varchar as n_rows, coalesce(columns(* exclude ({{keys}}))::varchar, 'NULL')
+        select
+            {{keys}},
+            count(*) over (partition by {{keys}})::varchar as n_rows,
+            coalesce(columns(* exclude ({{keys}}))::varchar, 'NULL')
         from {{view}}
     ) on columns(* exclude ({{keys}})) into name column_name value text_value
 ),
