@@ -16,7 +16,7 @@ credited with clearance where nothing was recorded. The overlap indicator is the
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -91,7 +91,32 @@ class OutcomeTerms(NamedTuple):
     regret: NDArrayFloat
 
 
-def outcome_terms_by_reading(
+def outcome_fields_by_reading(
+    closest_m: NDArrayFloat,
+    observed: NDArrayBool,
+    candidates: CandidateSet,
+    config: PlannerConfig,
+    scales: NDArrayFloat,
+    horizons_s: NDArrayFloat,
+    readings: Sequence[ClearanceReading],
+) -> list[dict[str, Any]]:
+    """The fields of an outcome record (`RecordedOutcomes`, `ReactiveOutcomes`) per clearance reading.
+
+    Overlap, clearance, cost and regret (S, H, C) from the closest separations (S, C, T) at
+    footprint `scales`; `observed` is (T,) or (C, T) (`recorded_clearance_term`). Shared by the
+    recorded and the reactive outcomes, which differ only in the traffic the separations were
+    measured against.
+    """
+    terms = _outcome_terms_by_reading(
+        closest_m, observed, candidates, config, outcome_steps(horizons_s, config), readings
+    )
+    return [
+        {"footprint_scales": scales, "horizons_s": horizons_s, "clearance_reading": reading, **t._asdict()}
+        for reading, t in zip(readings, terms, strict=True)
+    ]
+
+
+def _outcome_terms_by_reading(
     closest_m: NDArrayFloat,
     observed: NDArrayBool,
     candidates: CandidateSet,
@@ -99,11 +124,6 @@ def outcome_terms_by_reading(
     steps: NDArrayInt,
     readings: Sequence[ClearanceReading],
 ) -> list[OutcomeTerms]:
-    """Overlap, clearance, cost and regret (S, H, C) per reading from the closest separations (S, C, T).
-
-    `observed` is (T,) or (C, T) (`recorded_clearance_term`). Shared by the recorded and the
-    reactive outcomes, which differ only in the traffic the separations were measured against.
-    """
     overlap = np.stack([collision_term(closest_m[..., :n]) for n in steps], axis=1) > 0  # (S, H, C)
     out = []
     for reading in readings:
@@ -133,8 +153,6 @@ def score_recorded_outcomes_by_reading(
 ) -> tuple[RecordedOutcomes, ...]:
     """`score_recorded_outcomes` under each clearance reading, the separations computed once."""
     scales = np.asarray(footprint_scales, dtype=np.float64)
-    horizons = np.asarray(horizons_s, dtype=np.float64)
-    steps = outcome_steps(horizons, config)
     n_cand = len(candidates.candidate_ids)
     valid = scenario.future_valid[1:, : config.n_steps]
     observed: NDArrayBool = np.asarray(valid.any(axis=0), dtype=bool).reshape(config.n_steps)
@@ -148,19 +166,9 @@ def score_recorded_outcomes_by_reading(
         closest = closest_separation_m(sep, valid)  # (S, C, T)
     else:
         closest = np.full((len(scales), n_cand, config.n_steps), np.inf)
-    terms = outcome_terms_by_reading(closest, observed, candidates, config, steps, readings)
-    return tuple(
-        RecordedOutcomes(
-            footprint_scales=scales,
-            horizons_s=horizons,
-            overlap=t.overlap,
-            clearance_cost=t.clearance_cost,
-            cost=t.cost,
-            regret=t.regret,
-            clearance_reading=reading,
-        )
-        for reading, t in zip(readings, terms, strict=True)
-    )
+    horizons = np.asarray(horizons_s, dtype=np.float64)
+    fields = outcome_fields_by_reading(closest, observed, candidates, config, scales, horizons, readings)
+    return tuple(RecordedOutcomes(**f) for f in fields)
 
 
 def score_recorded_outcomes(

@@ -3,7 +3,7 @@
 The recorded outcomes (`planner.outcomes`) score every candidate against the one recorded future,
 which reacted to what the AV really did. Here candidate c is scored against its own rollout
 (`records.reactive.ReactiveTraffic`, rows c): the same terms, horizons, footprint scales and
-weights (`planner.outcomes.outcome_terms_by_reading`), so the two kinds differ only in the traffic.
+weights (`planner.outcomes.outcome_fields_by_reading`), so the two kinds differ only in the traffic.
 Regret is the reactive cost minus the lowest reactive cost on the candidate's route.
 
 Which boxes count: an actor's box exists at a step where `ReactiveTraffic.valid` says so (a
@@ -27,7 +27,7 @@ from planner.config import PlannerConfig
 from planner.costs import closest_separation_m
 from planner.footprints import candidate_tracks, traffic_tracks
 from planner.geometry import BoxTracks, sat_separation_near_m
-from planner.outcomes import outcome_steps, outcome_terms_by_reading
+from planner.outcomes import outcome_fields_by_reading
 from planner.settings import FOOTPRINT_SCALES, OUTCOME_HORIZONS_S
 from records.arrays import NDArrayBool, NDArrayFloat
 from records.choices import CLEARANCE_READINGS, ClearanceReading
@@ -103,19 +103,6 @@ def score_reactive_outcomes_by_reading(
     """Overlap, clearance, cost and regret (S, H, C) against each candidate's own traffic, per reading."""
     scales = np.asarray(footprint_scales, dtype=np.float64)
     horizons = np.asarray(horizons_s, dtype=np.float64)
-    steps = outcome_steps(horizons, config)
     closest, observed = reactive_closest_separation_m(scenario, candidates, traffic, config, scales)
-    terms = outcome_terms_by_reading(closest, observed, candidates, config, steps, readings)
-    return tuple(
-        ReactiveOutcomes(
-            rule=traffic.rule,
-            footprint_scales=scales,
-            horizons_s=horizons,
-            overlap=t.overlap,
-            clearance_cost=t.clearance_cost,
-            cost=t.cost,
-            regret=t.regret,
-            clearance_reading=reading,
-        )
-        for reading, t in zip(readings, terms, strict=True)
-    )
+    fields = outcome_fields_by_reading(closest, observed, candidates, config, scales, horizons, readings)
+    return tuple(ReactiveOutcomes(rule=traffic.rule, **f) for f in fields)

@@ -86,6 +86,16 @@ def _role(name: str, columns: tuple[str, ...]) -> Role:
     return Role.STUDY_DIMENSION
 
 
+def relation_columns(con: duckdb.DuckDBPyConnection, relation: str) -> tuple[str, ...]:
+    """Column names of a table or view of the open warehouse, in their order."""
+    rows = con.execute(
+        "select column_name from duckdb_columns() where schema_name = 'main' and table_name = ? "
+        "order by column_index",
+        [relation],
+    ).fetchall()
+    return tuple(r[0] for r in rows)
+
+
 def read_tables(migrations: Iterable[str]) -> dict[str, Table]:
     """Apply the migration texts, in order, to an empty in-memory database and describe its tables.
 

@@ -30,7 +30,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import duckdb
 
 from sql import load_sql
-from warehouse.catalogue import TABLES
+from warehouse.catalogue import TABLES, relation_columns
 from warehouse.errors import WarehouseError
 from warehouse.migrations import VIEW_ORDER, view_texts
 from warehouse.restricted import restricted_ctes, sql_words, view_closure, view_reads
@@ -89,6 +89,11 @@ def _check_marts(texts: Mapping[str, str]) -> None:
     unknown = sorted(set(MARTS) - set(texts))
     if unknown:
         raise WarehouseError(f"marts {unknown} name no view of sql/views/ (warehouse.marts.MARTS)")
+    unscoped = sorted(view for view, keys in MART_KEYS.items() if "run_id" not in keys)
+    if unscoped:
+        raise WarehouseError(
+            f"marts {unscoped} have no run_id in their grain, so they cannot be filled per unit"
+        )
 
 
 def mart_order() -> tuple[str, ...]:
@@ -116,20 +121,9 @@ def mart_dependencies() -> frozenset[str]:
     return frozenset(words & set(TABLES))
 
 
-def _columns(con: duckdb.DuckDBPyConnection, relation: str) -> tuple[str, ...]:
-    rows = con.execute(
-        "select column_name from duckdb_columns() where schema_name = 'main' and table_name = ? "
-        "order by column_index",
-        [relation],
-    ).fetchall()
-    return tuple(r[0] for r in rows)
-
-
-def _is_scenario_level(con: duckdb.DuckDBPyConnection, view: str) -> bool:
-    columns = _columns(con, view)
-    if "run_id" not in columns:
-        raise WarehouseError(f"view {view} has no run_id column, so it cannot be a mart filled per unit")
-    return "scenario_id" in columns
+def _is_scenario_level(view: str) -> bool:
+    """Whether a mart's rows are per scenario (its grain has scenario_id) or per run."""
+    return "scenario_id" in MART_KEYS[view]
 
 
 def source_sql(
@@ -201,7 +195,7 @@ def _fill(
         if views is not None and view not in views:
             continue
         table = mart_name(view)
-        if _is_scenario_level(con, view):
+        if _is_scenario_level(view):
             if not ids:
                 continue
             statements = [(source_sql(view, True, len(ids), texts), _params(run_id, ids))]
@@ -295,7 +289,7 @@ def ensure_marts(con: duckdb.DuckDBPyConnection) -> list[str]:
                 con.execute(
                     f"comment on table {table} is $$Materialized rows of the {view} view (warehouse.marts).$$"
                 )
-                for column in _columns(con, table):
+                for column in relation_columns(con, table):
                     con.execute(
                         f"comment on column {table}.{column} is "
                         f"$$Column {column} of the {view} view (sql/views/{view}.sql), stored.$$"

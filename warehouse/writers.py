@@ -23,7 +23,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from warehouse.catalogue import ANALYSIS_OUTPUTS, DIMENSIONS, RUN_FACTS, RUN_SCOPED, SHARD_TABLES, TABLES
+from warehouse.catalogue import (
+    ANALYSIS_OUTPUTS,
+    DIMENSIONS,
+    RUN_FACTS,
+    RUN_SCOPED,
+    SHARD_TABLES,
+    TABLES,
+    relation_columns,
+)
 from warehouse.catalogue import UNINDEXED_FACTS as _UNINDEXED_NAMES
 from warehouse.commit_hook import after_commit, before_commit
 from warehouse.errors import WarehouseError
@@ -86,18 +94,9 @@ _check_unindexed_catalogue()
 _INPUT_VIEW = "_warehouse_input"
 
 
-def _table_columns(con: duckdb.DuckDBPyConnection, table: str) -> tuple[str, ...]:
-    rows = con.execute(
-        "select column_name from duckdb_columns() where schema_name = 'main' and table_name = ? "
-        "order by column_index",
-        [table],
-    ).fetchall()
-    return tuple(r[0] for r in rows)
-
-
 def _check_columns(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table) -> None:
     """Reject unknown tables and extra or missing columns before any row is written."""
-    expected = _table_columns(con, table)
+    expected = relation_columns(con, table)
     if not expected:
         raise WarehouseError(f"unknown warehouse table {table!r}")
     extra = sorted(set(data.column_names) - set(expected))

@@ -4,6 +4,7 @@
 -- footprint scale and horizon, routes are averaged within a scenario, then control minus joint.
 -- Under planner_config's reading (`reported`) the rows equal `scenario_effects`; the other reading is
 -- the clearance sensitivity of the sensitivities table (`analysis.clearance`).
+-- No order: the rows are scattered by key (`analysis.clearance.load_reading_cells`).
 with base as (
     select rc.*
     from mart_route_contrasts as rc
@@ -39,4 +40,3 @@ final as (
 )
 
 select * from final
-order by clearance_reading, setting_id, run_id, scenario_id

@@ -2,6 +2,7 @@
 -- the reactive regret contrast (routes averaged within the scenario, control minus joint, against
 -- traffic that answers each selection) and the agreement counts of the routes whose selections
 -- differ (see scenario_effects.sql). `analysis.reactive` reshapes them like `analysis_cells.sql`.
+-- No order: the rows are scattered by key (`analysis.data._dense`).
 with final as (
     select
         setting_id,
@@ -28,4 +29,3 @@ with final as (
     where n_reactive_scored = n_routes
 )
 select * from final
-order by setting_id, run_id, scenario_id

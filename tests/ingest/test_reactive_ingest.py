@@ -6,7 +6,6 @@ reactive traffic), sparse viewer paths and an unchanged funnel.
 
 from __future__ import annotations
 
-import re
 import shutil
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import pytest
 
 import ingest.evaluate as evaluate_module
 from ingest import arrow_records
-from ingest.config import load_config, packaged_config
+from ingest.config import load_config
 from ingest.driver import evaluate_external
 from ingest.evaluate import ScenarioTask, scenario_dimension_shard
 from ingest.forecast_export import joint_forecast_table, write_forecast_table
@@ -28,6 +27,7 @@ from records.reactive import ReactiveTraffic
 from scenarios.strata import classify_stratum
 from tests.ingest.test_executors import speed_forecast
 from tests.support.reactive_checks import assert_reactive_outcomes_complete
+from tests.support.study_files import small_config, warehouse_rows
 from tests.support.warehouse_builder import build_warehouse, dimension_tables, make_scenes
 
 CONFIG = PlannerConfig()
@@ -149,29 +149,23 @@ FUNNEL = {
 }
 
 
-def _rows(db: Path, sql: str) -> list[tuple]:
-    con = duckdb.connect(str(db), read_only=True)
-    try:
-        return con.execute(sql).fetchall()
-    finally:
-        con.close()
-
-
 def test_the_funnel_and_recorded_contrasts_do_not_depend_on_reactive_outcomes(funnel_pair, tmp_path) -> None:
     plain, scattered = funnel_pair
     differs = "select sum(reactive_regret_diff) from scenario_effects"
-    assert _rows(plain, differs) != _rows(scattered, differs)  # the reactive outcomes really differ
+    assert warehouse_rows(plain, differs) != warehouse_rows(
+        scattered, differs
+    )  # the reactive outcomes really differ
     stripped = tmp_path / "stripped.duckdb"
     shutil.copy(plain, stripped)
     con = duckdb.connect(str(stripped))
     con.execute("delete from reactive_traffic_paths; delete from reactive_outcomes")
     con.close()
     for name, sql in FUNNEL.items():
-        reference = _rows(plain, sql)
+        reference = warehouse_rows(plain, sql)
         assert reference, name
-        assert _rows(scattered, sql) == reference, name
-        assert _rows(stripped, sql) == reference, name  # a warehouse without reactive outcomes
-    assert _rows(stripped, "select count(reactive_regret_joint) from route_contrasts") == [(0,)]
+        assert warehouse_rows(scattered, sql) == reference, name
+        assert warehouse_rows(stripped, sql) == reference, name  # a warehouse without reactive outcomes
+    assert warehouse_rows(stripped, "select count(reactive_regret_joint) from route_contrasts") == [(0,)]
     assert_reactive_outcomes_complete(plain, "idm_log_replay")
 
 
@@ -205,12 +199,10 @@ def test_evaluate_av2_root_with_real_data_stores_log_replay_outcomes(real_scenar
     shutil.copytree(real_scenario_dir, root / "val" / real_scenario_dir.name)
     _relabelled_copy(real_scenario_dir, root, "00000000-0000-0000-0000-000000000001")
     (root / "train").mkdir()  # an evaluation-only root
-    text = packaged_config("demo").read_text()
-    for key, value in {"n_support_dev": "1", "n_evaluation": "1", "workers": "1"}.items():
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
-        assert n == 1, key
-    (tmp_path / "tiny.toml").write_text(text)
-    config = load_config(tmp_path / "tiny.toml", work_dir=tmp_path / "work")
+    path = small_config(
+        "demo", tmp_path / "tiny.toml", **{"n_support_dev": "1", "n_evaluation": "1", "workers": "1"}
+    )
+    config = load_config(path, work_dir=tmp_path / "work")
     data = load_study_data(config, root, need_train=False)
     ids = [*data.plan.support_dev_ids, *data.plan.evaluation_ids]
     forecasts = write_forecast_table(
@@ -226,12 +218,10 @@ def test_evaluate_av2_root_with_real_data_stores_log_replay_outcomes(real_scenar
 
 @pytest.mark.filterwarnings("ignore:.*(scenarios asked|mixture short).*:UserWarning")
 def test_a_synthetic_world_root_scores_with_the_worlds_own_rule(tmp_path) -> None:
-    text = packaged_config("demo").read_text()
-    for key, value in {"synth_train": "2", "synth_val": "4", "workers": "1"}.items():
-        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
-        assert n == 1, key
-    (tmp_path / "tiny.toml").write_text(text)
-    config = load_config(tmp_path / "tiny.toml", work_dir=tmp_path / "work")
+    path = small_config(
+        "demo", tmp_path / "tiny.toml", **{"synth_train": "2", "synth_val": "4", "workers": "1"}
+    )
+    config = load_config(path, work_dir=tmp_path / "work")
     root = prepare_data(config)
     data = load_study_data(config, root, need_train=False)
     sid = data.plan.evaluation_ids[0]
