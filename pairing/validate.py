@@ -37,6 +37,7 @@ from records.scenario import Scenario
 from scenarios.synth.world import write_synthetic_world
 from warehouse.catalogue import DIMENSIONS, OPERATIONS, TABLES
 from warehouse.connection import check_warehouse, connect
+from warehouse.marts import refresh_runs
 from warehouse.writers import transaction, write_dimension
 
 COUPLINGS = (0.0, 0.5, 1.0)
@@ -173,20 +174,11 @@ def combine_worlds(worlds: Sequence[World], db_path: Path, differences: pa.Table
                     con.execute(sql, params).fetchall()
                 con.execute("detach w")
             write_dimension(con, "world_differences", differences)
-        _refresh_marts(con)
+        with transaction(con, "combined marts"):  # the facts came in outside the writers
+            refresh_runs(con)
     finally:
         con.close()
     os.replace(partial, db_path)
-
-
-def _refresh_marts(con: duckdb.DuckDBPyConnection) -> None:
-    """Fill the stored marts of the combined runs (warehouse.marts), where this version has them."""
-    try:
-        from warehouse.marts import refresh_runs
-    except ImportError:
-        return
-    with transaction(con, "combined marts"):
-        refresh_runs(con)
 
 
 def summary_lines(db_path: Path) -> list[str]:
