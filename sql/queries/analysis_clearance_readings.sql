@@ -30,9 +30,9 @@ final as (
     select
         r.clearance_reading, r.clearance_reading = pc.clearance_reading as reported,
         r.setting_id, r.run_id, r.train_size, r.seed, r.scenario_id, r.stratum,
-        avg(regret_joint) as regret_joint,
-        avg(regret_control) as regret_control,
-        avg(regret_control) - avg(regret_joint) as regret_diff,
+        avg(regret_joint order by route_id) as regret_joint,
+        avg(regret_control order by route_id) as regret_control,
+        avg(regret_control order by route_id) - avg(regret_joint order by route_id) as regret_diff,
         count(*) as n_routes
     from routes as r
     cross join planner_config as pc

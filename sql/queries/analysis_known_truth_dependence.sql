@@ -13,9 +13,9 @@ final as (
         world_coupling,
         count(distinct run_id) as n_oracle_runs,
         count(*) as n_dependence_scenarios,
-        avg(mutual_information_bits) as mutual_information_bits,
-        avg(mutual_information_mm_bits) as mutual_information_mm_bits,
-        avg(recorded_in_support::double) as recorded_in_support_share
+        avg(mutual_information_bits order by run_id, scenario_id) as mutual_information_bits,
+        avg(mutual_information_mm_bits order by run_id, scenario_id) as mutual_information_mm_bits,
+        avg(recorded_in_support::double order by run_id, scenario_id) as recorded_in_support_share
     from oracle
     group by world_coupling
 )

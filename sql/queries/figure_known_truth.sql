@@ -29,7 +29,7 @@ dependence as (
         'mutual_information_bits' as measure,
         f.world_coupling,
         'oracle' as forecaster_kind,
-        avg(d.mutual_information_bits) as estimate,
+        avg(d.mutual_information_bits order by d.run_id, d.scenario_id) as estimate,
         cast(null as double) as lo,
         cast(null as double) as hi
     from oracle_dependence as d

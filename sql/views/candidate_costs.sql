@@ -10,10 +10,10 @@ with weights as (
 scene_terms as (
     select
         w.run_id, w.scenario_id, w.route_id, w.candidate_id, w.setting_id,
-        sum(w.weight_joint * (pc.collision_weight * t.overlap::double + pc.clearance_weight * t.clearance_cost))
-            as traffic_joint,
-        sum(w.weight_control * (pc.collision_weight * t.overlap::double + pc.clearance_weight * t.clearance_cost))
-            as traffic_control
+        sum(w.weight_joint * (pc.collision_weight * t.overlap::double + pc.clearance_weight * t.clearance_cost)
+            order by w.mode) as traffic_joint,
+        sum(w.weight_control * (pc.collision_weight * t.overlap::double + pc.clearance_weight * t.clearance_cost)
+            order by w.mode) as traffic_control
     from candidate_weight_pairs as w
     cross join weights as pc
     join settings as s on s.setting_id = w.setting_id

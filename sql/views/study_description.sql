@@ -6,7 +6,8 @@
 -- when the data are AV2 validation scenes: data_source names the runs' data sources
 -- (run_data_sources; 'unknown' for runs evaluated before it, joined with '+' when they differ).
 -- Scenario facts NULL from an older ingest (before schema version 9) are left out of both the count
--- and n (value NULL when no scenario has them).
+-- and n (value NULL when no scenario has them). Float sums and means add in a stated order, so
+-- the value does not depend on the order the rows were stored in.
 with evaluation as (
     select * from scenarios where split_role = 'evaluation'
 ),
@@ -53,7 +54,8 @@ study as (
     union all
     select
         'traffic_future_availability',
-        sum(future_availability * n_traffic) / nullif(sum(n_traffic), 0), null, null, count(*)
+        sum(future_availability * n_traffic order by scenario_id) / nullif(sum(n_traffic), 0), null, null,
+        count(*)
     from evaluation
     union all
     select
@@ -71,14 +73,14 @@ study as (
     from evaluation
     union all
     select
-        'support_threshold_m', avg(support_threshold_m), min(support_threshold_m),
+        'support_threshold_m', avg(support_threshold_m order by run_id), min(support_threshold_m),
         max(support_threshold_m), count(*)
     from runs
     union all
     select 'fallback_removals', n_fallback_removed::double, null, null, n_preselection_changed
     from base_changes
     union all
-    select 'control_neff_matching_min', avg(neff_control_min), min(neff_control_min),
+    select 'control_neff_matching_min', avg(neff_control_min order by run_id), min(neff_control_min),
         max(neff_control_min), count(*)
     from run_matching_min
 ),
